@@ -104,6 +104,7 @@ class Game(_Model):
     queue_radius: Positive = 10.0  # members within this of the hole play the passage game
     aim_beyond: NonNegative = 2.0  # S3 aim point beyond the hole centre, along the normal
     exit_clearance: NonNegative = 6.0  # a passing UAV keeps S3 until this far past the wall
+    handover: NonNegative = 3.0  # the next UAV may start passing once the passer is this far past
 
 
 class Control(_Model):

@@ -1,0 +1,10 @@
+"""The pure DGF core: numpy arrays in, accelerations and motion states out.
+
+No asyncio, sockets, clocks, files or CLI here (DESIGN.md principle 1): the simulator, the
+ground controller and the benchmarks all drive this same code.
+"""
+from dgf_mav.core.dgf import Controller, GameParams, MotionState, StepOutput
+from dgf_mav.core.flocking import FlockingParams
+from dgf_mav.core.obstacles import Scene
+
+__all__ = ["Controller", "FlockingParams", "GameParams", "MotionState", "Scene", "StepOutput"]

@@ -1,0 +1,134 @@
+"""Autopilot dialects: the one seam where PX4 and ArduPilot differ.
+
+The flight asks for abstract modes (OFFBOARD, HOLD, LAND) and abstract streams; a dialect
+turns them into DO_SET_MODE parameters, decodes HEARTBEAT.custom_mode back, and says which
+message rates to request. Everything else (setpoints, arming, acks) is common MAVLink.
+
+PX4 packs its mode into custom_mode as ``main << 16 | sub << 24`` (px4_custom_mode.h);
+DO_SET_MODE takes (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub), as MAVSDK sends it.
+ArduCopter's custom_mode is a flat number (GUIDED 4, LOITER 5, LAND 9, BRAKE 17) and it
+needs MAV_CMD_NAV_TAKEOFF before velocity setpoints lift it off the ground.
+"""
+from __future__ import annotations
+
+import enum
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import common as mavlink
+
+MODE_FLAG_CUSTOM = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED  # 1
+
+# SET_POSITION_TARGET_LOCAL_NED.type_mask: ignore position (bits 0-2), yaw (10) and yaw rate
+# (11); use velocity and acceleration (feed-forward). PX4 >= 1.13 takes this combination.
+TYPE_MASK_VEL_ACCEL = 0b0000_1100_0000_0111  # 0x0C07 = 3079
+# Velocity only (what PX4-FACTS measured, 0x0DC7), for autopilots that reject accelerations.
+TYPE_MASK_VEL = 0b0000_1101_1100_0111
+
+
+class Mode(enum.Enum):
+    OFFBOARD = "offboard"  # PX4 OFFBOARD / ArduPilot GUIDED: we fly it
+    HOLD = "hold"  # PX4 AUTO.LOITER / ArduPilot BRAKE-then-LOITER: autopilot keeps position
+    LAND = "land"
+    TAKEOFF = "takeoff"
+    POSCTL = "posctl"
+    RTL = "rtl"
+    OTHER = "other"
+
+
+@dataclass(frozen=True, kw_only=True)
+class Dialect(ABC):
+    name: str
+    autopilot: int
+    modes: dict[Mode, int]  # Mode -> custom_mode value as the heartbeat reports it
+    streams: dict[int, float] = field(default_factory=dict)  # msgid -> Hz; 0 = off
+    type_mask: int = TYPE_MASK_VEL_ACCEL
+    needs_takeoff_command: bool = False
+
+    @abstractmethod
+    def set_mode_params(self, mode: Mode) -> tuple[float, float, float]:
+        """(param1, param2, param3) of MAV_CMD_DO_SET_MODE for ``mode``."""
+
+    def mode_of(self, custom_mode: int) -> Mode:
+        for mode, value in self.modes.items():
+            if value == custom_mode:
+                return mode
+        return Mode.OTHER
+
+
+@dataclass(frozen=True, kw_only=True)
+class Px4Dialect(Dialect):
+    name: str = "px4"
+    autopilot: int = mavlink.MAV_AUTOPILOT_PX4
+
+    def set_mode_params(self, mode: Mode) -> tuple[float, float, float]:
+        value = self.modes[mode]
+        return float(MODE_FLAG_CUSTOM), float((value >> 16) & 0xFF), float((value >> 24) & 0xFF)
+
+    def mode_of(self, custom_mode: int) -> Mode:
+        main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+        if main == 4 and sub == 0:  # AUTO with no sub-mode: PX4 reports it briefly, call it HOLD
+            sub = 3
+        return super().mode_of((main << 16) | (sub << 24))
+
+
+def px4_mode(main: int, sub: int = 0) -> int:
+    return (main << 16) | (sub << 24)
+
+
+def _rate_plan(hz: dict[str, float]) -> dict[int, float]:
+    return {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): rate for name, rate in hz.items()}
+
+
+# PX4 streams ~400 datagrams/s per vehicle on its onboard link; keep what the loop uses.
+PX4_OFF = ("ATTITUDE", "HIGHRES_IMU", "ATTITUDE_QUATERNION", "ODOMETRY", "ALTITUDE", "DISTANCE_SENSOR",
+           "ATTITUDE_TARGET", "POSITION_TARGET_LOCAL_NED", "SERVO_OUTPUT_RAW", "VFR_HUD", "GPS_RAW_INT",
+           "BATTERY_STATUS", "ESTIMATOR_STATUS", "SYSTEM_TIME", "VIBRATION", "ACTUATOR_CONTROL_TARGET",
+           "SCALED_IMU", "SCALED_PRESSURE", "UTM_GLOBAL_POSITION", "PING", "OPEN_DRONE_ID_LOCATION")
+
+
+def telemetry_plan(position_hz: float) -> dict[str, float]:
+    return {"LOCAL_POSITION_NED": position_hz, "GLOBAL_POSITION_INT": 2.0, "SYS_STATUS": 2.0,
+            "EXTENDED_SYS_STATE": 2.0, "HEARTBEAT": 1.0, "HOME_POSITION": 0.5}
+
+
+def px4(position_hz: float = 50.0) -> Px4Dialect:
+    streams = _rate_plan({name: 0.0 for name in PX4_OFF if hasattr(mavlink, f"MAVLINK_MSG_ID_{name}")})
+    streams.update(_rate_plan(telemetry_plan(position_hz)))
+    return Px4Dialect(
+        modes={
+            Mode.OFFBOARD: px4_mode(6),
+            Mode.HOLD: px4_mode(4, 3),
+            Mode.LAND: px4_mode(4, 6),
+            Mode.TAKEOFF: px4_mode(4, 2),
+            Mode.RTL: px4_mode(4, 5),
+            Mode.POSCTL: px4_mode(3),
+        },
+        streams=streams,
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class ArduPilotDialect(Dialect):
+    name: str = "ardupilot"
+    autopilot: int = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+    needs_takeoff_command: bool = True
+    type_mask: int = TYPE_MASK_VEL_ACCEL
+
+    def set_mode_params(self, mode: Mode) -> tuple[float, float, float]:
+        return float(MODE_FLAG_CUSTOM), float(self.modes[mode]), 0.0
+
+
+def ardupilot(position_hz: float = 50.0) -> ArduPilotDialect:
+    # ArduPilot sends nothing but HEARTBEAT until asked, so the plan is only what we need.
+    return ArduPilotDialect(
+        modes={Mode.OFFBOARD: 4, Mode.HOLD: 5, Mode.LAND: 9, Mode.RTL: 6, Mode.POSCTL: 2},
+        streams=_rate_plan(telemetry_plan(position_hz)),
+    )
+
+
+def dialect_for(autopilot: int, *, position_hz: float = 50.0) -> Dialect:
+    """Pick by HEARTBEAT.autopilot; anything unknown is treated as PX4 (the common case)."""
+    if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+        return ardupilot(position_hz)
+    return px4(position_hz)

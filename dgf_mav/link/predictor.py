@@ -1,0 +1,135 @@
+"""State prediction: where each vehicle will be when the setpoint we compute now takes effect.
+
+Why this exists (ALGORITHM.md, "Over MAVLink"): the DGF α-lattice is a stiff, lightly damped
+spring network. Fed telemetry that is 30-50 ms old plus the uplink delay, its forces act on
+where the vehicles *were*, the loop gains phase lag, and at N=28 the lattice chatters into the
+wall. Predicting every vehicle forward over ``t_effect − t_sample`` removes that lag.
+
+Two predictors, same interface:
+- :class:`ConstantVelocityPredictor`: ``q += v·h``. The minimum that works.
+- :class:`VelocityLagPredictor` (Smith-predictor style): we know which velocity setpoints we
+  sent over the horizon and that the vehicle tracks them as a first-order lag with time
+  constant τ and an acceleration limit, so we integrate that model from the sample. Better
+  when the commanded velocity changes within the horizon (the hand-over at a hole).
+:class:`NoPredictor` exists for ``--no-predict``, to show the failure.
+
+Arrays are ``(N, D)`` for any D (the flight uses 3: north, east, down); times are mission
+seconds on our clock.
+"""
+from __future__ import annotations
+
+import math
+from typing import Protocol
+
+import numpy as np
+
+
+class Predictor(Protocol):
+    name: str
+
+    def commanded(self, t_effect: float, v_sp: np.ndarray) -> None:
+        """The setpoints just sent, taking effect at ``t_effect`` on the vehicles."""
+
+    def predict(self, q: np.ndarray, v: np.ndarray, t_sample: np.ndarray, t_target: float) -> tuple[np.ndarray, np.ndarray]:
+        """States at ``t_target`` from samples taken at ``t_sample`` (per vehicle)."""
+
+
+def _horizon(t_sample: np.ndarray, t_target: float, max_horizon: float) -> np.ndarray:
+    h = t_target - np.asarray(t_sample, dtype=float)
+    # A vehicle never heard from has t_sample = -inf: do not extrapolate it anywhere.
+    return np.clip(np.nan_to_num(h, nan=0.0, posinf=0.0, neginf=0.0), 0.0, max_horizon)
+
+
+class NoPredictor:
+    name = "none"
+
+    def commanded(self, t_effect: float, v_sp: np.ndarray) -> None:
+        pass
+
+    def predict(self, q, v, t_sample, t_target):
+        return np.array(q, dtype=float), np.array(v, dtype=float)
+
+
+class ConstantVelocityPredictor:
+    name = "constant_velocity"
+
+    def __init__(self, max_horizon: float = 0.5) -> None:
+        self.max_horizon = max_horizon
+
+    def commanded(self, t_effect: float, v_sp: np.ndarray) -> None:
+        pass
+
+    def predict(self, q, v, t_sample, t_target):
+        h = _horizon(t_sample, t_target, self.max_horizon)
+        v = np.asarray(v, dtype=float)
+        return np.asarray(q, dtype=float) + v * h[:, None], v.copy()
+
+
+class VelocityLagPredictor:
+    """First-order velocity tracking of the commanded setpoint history, τ and a_max limited."""
+
+    name = "velocity_lag"
+
+    def __init__(self, tau: float = 0.2, a_max: float | None = 5.0, max_horizon: float = 0.5,
+                 step: float = 0.01, history: int = 64) -> None:
+        self.tau = tau
+        self.a_max = a_max
+        self.max_horizon = max_horizon
+        self.step = step
+        self.size = history
+        self._t: np.ndarray = np.empty(0)
+        self._v: np.ndarray | None = None
+        self._count = 0
+
+    def commanded(self, t_effect: float, v_sp: np.ndarray) -> None:
+        v_sp = np.asarray(v_sp, dtype=float)
+        if self._v is None or self._v.shape[1:] != v_sp.shape:
+            self._v = np.zeros((self.size,) + v_sp.shape)
+            self._t = np.full(self.size, math.inf)
+            self._count = 0
+        # Kept sorted by time: a ring would need a roll per lookup; 64 rows shift cheaply.
+        self._t = np.roll(self._t, -1)
+        self._v = np.roll(self._v, -1, axis=0)
+        self._t[-1] = t_effect
+        self._v[-1] = v_sp
+        self._count = min(self._count + 1, self.size)
+
+    def predict(self, q, v, t_sample, t_target):
+        q = np.array(q, dtype=float)
+        v = np.array(v, dtype=float)
+        h = _horizon(t_sample, t_target, self.max_horizon)
+        if self._v is None or self._count == 0 or self._v.shape[1:] != v.shape:
+            return q + v * h[:, None], v  # nothing commanded yet: constant velocity
+        n = q.shape[0]
+        m = max(1, int(math.ceil(float(h.max(initial=0.0)) / self.step)))
+        dt = h / m  # (N,) per-vehicle substep
+        times = self._t[-self._count:]
+        vals = self._v[-self._count:]
+        t0 = t_target - h
+        rows = np.arange(n)
+        decay = 1.0 - np.exp(-dt / self.tau)
+        for k in range(m):
+            mid = t0 + (k + 0.5) * dt
+            idx = np.searchsorted(times, mid, side="right") - 1
+            known = idx >= 0
+            v_sp = np.where(known[:, None], vals[np.maximum(idx, 0), rows], v)
+            dv = (v_sp - v) * decay[:, None]
+            if self.a_max is not None:
+                norm = np.linalg.norm(dv, axis=1)
+                limit = self.a_max * dt
+                scale = np.where(norm > limit, limit / np.maximum(norm, 1e-12), 1.0)
+                dv *= scale[:, None]
+            v_next = v + dv
+            q += 0.5 * (v + v_next) * dt[:, None]
+            v = v_next
+        return q, v
+
+
+def make_predictor(kind: str, *, tau: float = 0.2, a_max: float | None = 5.0) -> Predictor:
+    if kind in ("model", VelocityLagPredictor.name):
+        return VelocityLagPredictor(tau=tau, a_max=a_max)
+    if kind in ("cv", ConstantVelocityPredictor.name):
+        return ConstantVelocityPredictor()
+    if kind in ("none", "off"):
+        return NoPredictor()
+    raise ValueError(f"unknown predictor {kind!r} (model, cv, none)")

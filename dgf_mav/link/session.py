@@ -1,0 +1,300 @@
+"""One vehicle over one link: discovery, telemetry, commands, setpoints.
+
+A session owns a channel and a codec. Incoming datagrams are decoded (only the message ids
+the flight uses: the codec skips the rest from the header) and dispatched by id; positions go
+straight into the shared :class:`~dgf_mav.link.telemetry.TelemetryTable` row of this vehicle.
+The session locks onto the first autopilot HEARTBEAT's sysid/compid and ignores other
+senders on the link (a second GCS, a camera component).
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from dgf_mav.link.clock import ScaledClock
+from dgf_mav.link.codec import DISABLED, MavCodec, SigningConfig
+from dgf_mav.link.commands import CommandSender, RetryPolicy
+from dgf_mav.link.dialects import Dialect, Mode, dialect_for
+from dgf_mav.link.frames import (
+    Geodetic,
+    MissionFrame,
+    origin_from_gps_global_origin,
+    reference_from_global,
+    reference_from_home,
+)
+from dgf_mav.link.telemetry import TelemetryTable
+from dgf_mav.link.timing import OffsetEstimator, RttEstimator
+from dgf_mav.link.tlog import TlogWriter
+from dgf_mav.link.transport import Channel, Transport
+from dgf_mav.link.urls import Endpoint
+
+M = mavlink
+WANTED = frozenset({
+    M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, M.MAVLINK_MSG_ID_COMMAND_ACK,
+    M.MAVLINK_MSG_ID_TIMESYNC, M.MAVLINK_MSG_ID_HOME_POSITION, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+    M.MAVLINK_MSG_ID_STATUSTEXT,
+})
+PREARM_BIT = M.MAV_SYS_STATUS_PREARM_CHECK
+_NOT_VEHICLES = {M.MAV_TYPE_GCS, M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_TYPE_GIMBAL, M.MAV_TYPE_CAMERA, M.MAV_TYPE_ADSB}
+
+EventSink = Callable[[str, dict[str, Any]], None]
+
+
+class VehicleSession:
+    def __init__(
+        self,
+        index: int,
+        endpoint: Endpoint,
+        *,
+        transport: Transport,
+        table: TelemetryTable,
+        clock: ScaledClock,
+        frame: MissionFrame,
+        signing: SigningConfig = DISABLED,
+        sysid: int = 255,
+        compid: int = 190,
+        tlog: TlogWriter | None = None,
+        retry: RetryPolicy = RetryPolicy(),
+        position_hz: float = 50.0,
+        on_event: EventSink | None = None,
+    ) -> None:
+        self.index = index
+        self.endpoint = endpoint
+        self.transport = transport
+        self.table = table
+        self.clock = clock
+        self.frame = frame
+        self.codec = MavCodec(sysid=sysid, compid=compid, signing=signing, wanted=WANTED)
+        self.tlog = tlog
+        self.position_hz = position_hz
+        self.on_event = on_event or (lambda kind, data: None)
+        self.label = f"vehicle {index} ({endpoint})"
+        self.channel: Channel | None = None
+        self.commands = CommandSender(self.send, self.codec.mav, own_sysid=sysid, own_compid=compid,
+                                      policy=retry, on_rtt=self._on_command_rtt, label=self.label)
+        self.offsets = OffsetEstimator()
+        self.rtt = RttEstimator()
+        # discovery
+        self.target: tuple[int, int] | None = None  # (sysid, compid) of the autopilot
+        self.autopilot: int | None = None
+        self.vehicle_type: int | None = None
+        self.dialect: Dialect | None = None
+        self.custom_mode: int | None = None
+        self.mode: Mode | None = None
+        self.armed = False
+        self.prearm_ok: bool | None = None
+        self.landed_state = M.MAV_LANDED_STATE_UNDEFINED
+        self.heartbeats = 0
+        self.origin_source: str | None = None
+        self._last_vehicle_t = -math.inf
+        self._global_refs: deque[tuple[int, Geodetic]] = deque(maxlen=8)
+        self._local_refs: deque[tuple[int, np.ndarray]] = deque(maxlen=64)
+        self._timesync_sent: deque[int] = deque(maxlen=16)
+        self.statustext: deque[str] = deque(maxlen=8)
+        self._handlers = {
+            M.MAVLINK_MSG_ID_HEARTBEAT: self._on_heartbeat,
+            M.MAVLINK_MSG_ID_SYS_STATUS: self._on_sys_status,
+            M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self._on_local_position,
+            M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self._on_global_position,
+            M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: self._on_gps_origin,
+            M.MAVLINK_MSG_ID_COMMAND_ACK: lambda msg, now: self.commands.on_ack(msg),
+            M.MAVLINK_MSG_ID_TIMESYNC: self._on_timesync,
+            M.MAVLINK_MSG_ID_HOME_POSITION: self._on_home,
+            M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self._on_ext_state,
+            M.MAVLINK_MSG_ID_STATUSTEXT: self._on_statustext,
+        }
+
+    # ---- bytes ------------------------------------------------------------------------------
+    async def open(self) -> None:
+        self.channel = await self.transport.open(self.endpoint, self._on_datagram)
+
+    def close(self) -> None:
+        if self.channel is not None:
+            self.channel.close()
+
+    def send(self, msg: mavlink.MAVLink_message) -> None:
+        data = self.codec.encode(msg)
+        if self.tlog is not None:
+            self.tlog.write(data)
+        if self.channel is not None:
+            self.channel.send(data)
+
+    def _on_datagram(self, data: bytes) -> None:
+        if self.tlog is not None:
+            self.tlog.write(data)
+        now = self.clock.now()
+        handlers = self._handlers
+        for msg in self.codec.decode(data):
+            src = (msg.get_srcSystem(), msg.get_srcComponent())
+            if self.target is not None and src != self.target:
+                continue
+            self.table.heard_t[self.index] = now
+            handler = handlers.get(msg.get_msgId())
+            if handler is not None:
+                handler(msg, now)
+
+    # ---- telemetry --------------------------------------------------------------------------
+    def _on_heartbeat(self, msg, now: float) -> None:
+        if msg.type in _NOT_VEHICLES or msg.autopilot == M.MAV_AUTOPILOT_INVALID:
+            return
+        if self.target is None:
+            self.target = (msg.get_srcSystem(), msg.get_srcComponent())
+            self.autopilot = msg.autopilot
+            self.vehicle_type = msg.type
+            self.dialect = dialect_for(msg.autopilot, position_hz=self.position_hz)
+            self.on_event("discovered", {"uav": self.index, "sysid": self.target[0], "compid": self.target[1],
+                                         "autopilot": self.dialect.name})
+        self.heartbeats += 1
+        armed = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+        mode = self.dialect.mode_of(msg.custom_mode) if self.dialect else Mode.OTHER
+        if self.heartbeats > 1 and (mode != self.mode or armed != self.armed):
+            self.on_event("vehicle_mode", {"uav": self.index, "mode": mode.value, "armed": armed})
+        self.custom_mode, self.mode, self.armed = msg.custom_mode, mode, armed
+
+    def _on_sys_status(self, msg, now: float) -> None:
+        present = msg.onboard_control_sensors_present & PREARM_BIT
+        self.prearm_ok = bool(msg.onboard_control_sensors_health & PREARM_BIT) if present else True
+
+    def _on_ext_state(self, msg, now: float) -> None:
+        self.landed_state = msg.landed_state
+
+    def _on_local_position(self, msg, now: float) -> None:
+        vt = msg.time_boot_ms * 1e-3
+        if vt < self._last_vehicle_t - 1.0:
+            self.on_event("vehicle_reboot", {"uav": self.index})
+        elif vt <= self._last_vehicle_t:
+            return  # reordered or duplicated datagram: keep the newer sample
+        self._last_vehicle_t = vt
+        self.offsets.add(vt, now)
+        i = self.index
+        t = self.table
+        t.local[i] = (msg.x, msg.y, msg.z)
+        t.vel[i] = (msg.vx, msg.vy, msg.vz)
+        t.sample_t[i] = vt + self.offsets.offset - self.rtt.one_way
+        t.arrival_t[i] = now
+        t.samples[i] += 1
+        if self.origin_source is None:
+            self._local_refs.append((msg.time_boot_ms, t.local[i].copy()))
+            self._try_global_pairing()
+
+    def _on_global_position(self, msg, now: float) -> None:
+        if self.origin_source is None:
+            self._global_refs.append((msg.time_boot_ms, reference_from_global(msg)))
+            self._try_global_pairing()
+
+    def _try_global_pairing(self) -> None:
+        for gt, geo in self._global_refs:
+            for lt, local in self._local_refs:
+                if abs(gt - lt) <= 5:
+                    self._set_offset(self.frame.offset_from_reference(geo, local), "global_position")
+                    return
+
+    def _on_gps_origin(self, msg, now: float) -> None:
+        self._set_offset(self.frame.offset_from_origin(origin_from_gps_global_origin(msg)), "gps_global_origin")
+
+    def _on_home(self, msg, now: float) -> None:
+        if self.origin_source in (None, "global_position"):
+            geo, local = reference_from_home(msg)
+            self._set_offset(self.frame.offset_from_reference(geo, local), "home_position")
+
+    def _set_offset(self, offset: np.ndarray, source: str) -> None:
+        rank = {"global_position": 0, "home_position": 1, "gps_global_origin": 2}
+        if self.origin_source is not None and rank[source] < rank[self.origin_source]:
+            return
+        moved = self.table.offset_known[self.index] and np.linalg.norm(self.table.offset[self.index] - offset) > 0.5
+        self.table.offset[self.index] = offset
+        self.table.offset_known[self.index] = True
+        if self.origin_source != source or moved:
+            self.on_event("origin", {"uav": self.index, "source": source,
+                                     "offset": [round(float(x), 3) for x in offset]})
+        self.origin_source = source
+
+    def _on_timesync(self, msg, now: float) -> None:
+        if msg.tc1 == 0 or msg.ts1 not in self._timesync_sent:
+            return  # the vehicle's own request, or an answer to someone else
+        self._timesync_sent.remove(msg.ts1)
+        self.rtt.add((time.monotonic_ns() - msg.ts1) * 1e-9 * self.clock.scale)
+
+    def _on_command_rtt(self, rtt_wall: float) -> None:
+        self.rtt.add(rtt_wall * self.clock.scale)
+
+    def _on_statustext(self, msg, now: float) -> None:
+        text = msg.text if isinstance(msg.text, str) else bytes(msg.text).decode(errors="replace")
+        self.statustext.append(text.rstrip("\x00"))
+        if msg.severity <= M.MAV_SEVERITY_WARNING:
+            self.on_event("statustext", {"uav": self.index, "severity": int(msg.severity), "text": text.rstrip("\x00")})
+
+    # ---- readiness --------------------------------------------------------------------------
+    @property
+    def has_position(self) -> bool:
+        return bool(self.table.samples[self.index] > 0)
+
+    @property
+    def has_origin(self) -> bool:
+        return bool(self.table.offset_known[self.index])
+
+    def missing(self) -> list[str]:
+        """What this vehicle still lacks before the flight can start ([] = ready)."""
+        out = []
+        if self.target is None:
+            out.append("heartbeat")
+        if not self.has_position:
+            out.append("position")
+        if not self.has_origin:
+            out.append("origin")
+        if self.prearm_ok is not True:
+            out.append("pre-arm checks" if self.prearm_ok is False else "SYS_STATUS")
+        return out
+
+    # ---- sending ----------------------------------------------------------------------------
+    def _time_boot_ms(self) -> int:
+        return int(self.clock.now() * 1000) & 0xFFFFFFFF
+
+    def send_gcs_heartbeat(self) -> None:
+        self.send(self.codec.mav.heartbeat_encode(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE))
+
+    def send_timesync(self) -> None:
+        ts1 = time.monotonic_ns()
+        self._timesync_sent.append(ts1)
+        if self.target is not None:
+            self.send(self.codec.mav.timesync_encode(0, ts1, *self.target))
+        else:
+            self.send(self.codec.mav.timesync_encode(0, ts1))
+
+    def send_setpoint(self, vel: tuple[float, float, float], acc: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        """Velocity + acceleration feed-forward in LOCAL_NED (frame-independent for NED frames)."""
+        if self.target is None:
+            return
+        mask = self.dialect.type_mask if self.dialect else 0x0C07
+        self.send(self.codec.mav.set_position_target_local_ned_encode(
+            self._time_boot_ms(), self.target[0], self.target[1], M.MAV_FRAME_LOCAL_NED, mask,
+            0.0, 0.0, 0.0, vel[0], vel[1], vel[2], acc[0], acc[1], acc[2], 0.0, 0.0))
+
+    async def command(self, command: int, *params: float, policy: RetryPolicy | None = None) -> int:
+        if self.target is None:
+            raise RuntimeError("no heartbeat yet")
+        return await self.commands.command(command, params, target_system=self.target[0],
+                                           target_component=self.target[1], policy=policy)
+
+    async def set_mode(self, mode: Mode) -> int:
+        return await self.command(M.MAV_CMD_DO_SET_MODE, *self.dialect.set_mode_params(mode))
+
+    async def arm(self, arm: bool = True) -> int:
+        return await self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0)
+
+    async def takeoff(self, altitude: float) -> int:
+        return await self.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, altitude)
+
+    async def request_message(self, msgid: int) -> int:
+        return await self.command(M.MAV_CMD_REQUEST_MESSAGE, float(msgid))
+
+    async def set_message_interval(self, msgid: int, hz: float) -> int:
+        interval = -1.0 if hz <= 0 else 1e6 / hz
+        return await self.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, float(msgid), interval)

@@ -12,7 +12,6 @@ from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
-from scipy.spatial.distance import pdist
 
 from dgf_mav.mission import Mission
 from dgf_mav.scenario import scene_for
@@ -58,6 +57,7 @@ class MetricsAccumulator:
         self.t = 0.0
         self._last_q = np.zeros((n, 2))
         self._seg_a, self._seg_t, self._seg_len = self.scene.seg_a, self.scene.seg_t, self.scene.seg_len
+        self._triu = np.triu_indices(n, 1) if n <= DENSE_MAX else (np.empty(0, int), np.empty(0, int))
 
     def update(self, t: float, q: np.ndarray, state: Any = None, hole: Any = None, through: Any = None,
                active: np.ndarray | None = None) -> None:
@@ -72,7 +72,7 @@ class MetricsAccumulator:
             self._crossings(t, q, s)
         self._separation(t, q)
         self._wall_contact(q, s)
-        occ = self.scene.in_hole(q)
+        occ = self.scene.in_hole(q, s)
         if (occ >= 0).any():
             self.max_occupancy = max(self.max_occupancy, int(np.bincount(occ[occ >= 0]).max()))
         self._prev_s = s
@@ -119,11 +119,12 @@ class MetricsAccumulator:
         if n < 2:
             return
         if n <= DENSE_MAX:
-            dist = pdist(q)
-            dmin = float(dist.min())
+            i, j = self._triu
+            diff = q[j] - q[i]
+            dist2 = np.einsum("ij,ij->i", diff, diff)
+            dmin = math.sqrt(float(dist2.min()))
             if dmin < self.width:
-                i, j = np.triu_indices(n, 1)
-                close = dist < self.width
+                close = dist2 < self.width * self.width
                 self.collision_pairs.update(zip(i[close].tolist(), j[close].tolist()))
         else:
             tree = cKDTree(q)

@@ -34,6 +34,8 @@ def game_params(mission: Mission) -> GameParams:
         aim_beyond=g.aim_beyond,
         exit_clearance=g.exit_clearance,
         handover=g.handover,
+        wait_attraction=g.wait_attraction,
+        pass_gain=g.pass_gain,
     )
 
 

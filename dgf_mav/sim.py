@@ -23,8 +23,11 @@ ProgressFn = Callable[[float, float, int, int], None]  # (t, duration, passed, n
 
 def clamp_norm(v: np.ndarray, limit: float) -> np.ndarray:
     """Scale rows of ``v`` down to at most ``limit`` in length, direction kept."""
-    norm = np.linalg.norm(v, axis=1, keepdims=True)
-    return np.where(norm > limit, v * (limit / np.maximum(norm, 1e-12)), v)
+    norm2 = np.einsum("ij,ij->i", v, v)
+    if norm2.max(initial=0.0) <= limit * limit:
+        return v
+    scale = np.minimum(1.0, limit / np.sqrt(np.maximum(norm2, 1e-24)))
+    return v * scale[:, None]
 
 
 def run_sim(

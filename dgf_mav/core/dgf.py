@@ -27,8 +27,8 @@ from dgf_mav.core.flocking import (
     FlockingParams,
     accumulate,
     alpha_pair_terms,
-    alpha_repulsive_gradient,
     neighbour_pairs,
+    row_norm,
     u_gamma,
 )
 from dgf_mav.core.games import TABLE_2, TABLE_3, TABLE_4, BimatrixGame, assignment_round, passage_round
@@ -51,6 +51,8 @@ class GameParams:
     aim_beyond: float = 2.0
     exit_clearance: float = 6.0
     handover: float = 3.0  # next passage is granted once the passer is this far past the wall
+    wait_attraction: float = 0.0  # S4 target attraction, 0 = the paper's (damping only)
+    pass_gain: float = 1.0  # multiplies cqγ for the passing UAV (S3)
     assignment_tables: tuple[BimatrixGame, BimatrixGame] = (TABLE_2, TABLE_3)
     passage_table: BimatrixGame = TABLE_4
 
@@ -119,7 +121,7 @@ class Controller:
             self._second_level(q, s, active, t, events)
         self._update_states(q, s, active)
         u_a = self._alpha(q, p, active)
-        u_b = self.scene.beta_terms(q, p, self.params)
+        u_b = self.scene.beta_terms(q, p, self.params, s)
         u_g = self._gamma(q, p, s)
         u = u_a + u_b + u_g
         u[~active] = 0.0
@@ -127,8 +129,8 @@ class Controller:
         self._prev_q = q.copy()
         return StepOutput(
             u=u, state=self.state.copy(), hole=self._report_hole(), through=self.through.copy(),
-            u_alpha=np.linalg.norm(u_a, axis=1), u_beta=np.linalg.norm(u_b, axis=1),
-            u_gamma=np.linalg.norm(u_g, axis=1), events=events,
+            u_alpha=row_norm(u_a), u_beta=row_norm(u_b),
+            u_gamma=row_norm(u_g), events=events,
         )
 
     # -- crossings ------------------------------------------------------------------------
@@ -254,7 +256,7 @@ class Controller:
             members = np.flatnonzero(active & (self.stage == w) & (self.hole == h))
             if members.size == 0:
                 continue
-            dist = np.linalg.norm(q[members] - hole.center, axis=1)
+            dist = row_norm(q[members] - hole.center)
             if not self.queue_open[h]:
                 if dist.min() > game.hole_trigger:
                     continue
@@ -290,7 +292,7 @@ class Controller:
                     continue
                 sel = waiting & (self.hole == h) & (self.stage == hole_obj.wall)
                 if sel.any():
-                    near = np.linalg.norm(q[sel] - hole_obj.center, axis=1) <= self.game.queue_radius
+                    near = row_norm(q[sel] - hole_obj.center) <= self.game.queue_radius
                     idx = np.flatnonzero(sel)[near]
                     state[idx] = MotionState.S4
             state[self.pass_hole >= 0] = MotionState.S3
@@ -316,16 +318,15 @@ class Controller:
         i, j = neighbour_pairs(q, self.params.r)
         if i.size == 0:
             return np.zeros((self.n, 2))
-        grad, cons = alpha_pair_terms(q, p, i, j, self.params)
-        rep = alpha_repulsive_gradient(q, i, j, self.params)
+        grad, rep, cons = alpha_pair_terms(q, p, i, j, self.params)
         groups = self._groups()
         passing = self.pass_hole >= 0
         full = (groups[i] == groups[j]) & active[i] & active[j] & ~passing[i] & ~passing[j]
-        on_i = np.where(full[:, None], grad + cons, rep)
+        pair = np.where(full[:, None], grad + cons, rep)
         recv = active & ~passing
-        on_i = on_i * recv[i][:, None]
-        on_j = -np.where(full[:, None], grad + cons, rep) * recv[j][:, None]
-        return accumulate(self.n, i, on_i) + accumulate(self.n, j, on_j)
+        idx = np.concatenate([i, j])
+        vec = np.concatenate([pair * recv[i][:, None], -pair * recv[j][:, None]])
+        return accumulate(self.n, idx, vec)
 
     def _gamma(self, q: np.ndarray, p: np.ndarray, s: np.ndarray) -> np.ndarray:
         walls = len(self.scene.walls)
@@ -344,5 +345,11 @@ class Controller:
         u = u_gamma(q, p, target, self.params)
         if self.algo == "dgf":
             wait = self.state == MotionState.S4
-            u[wait] = -self.params.c_gamma_damping * p[wait]
+            if wait.any():
+                pull = u[wait] + self.params.c_gamma_damping * p[wait]
+                u[wait] = self.game.wait_attraction * pull - self.params.c_gamma_damping * p[wait]
+            passing = self.state == MotionState.S3
+            if passing.any() and self.game.pass_gain != 1.0:
+                pull = u[passing] + self.params.c_gamma_damping * p[passing]
+                u[passing] = self.game.pass_gain * pull - self.params.c_gamma_damping * p[passing]
         return u

@@ -82,8 +82,11 @@ def sigma1_vec(z: np.ndarray) -> np.ndarray:
 def bump(z: np.ndarray, h: float) -> np.ndarray:
     """ρh: 1 on [0,h), a cosine ramp to 0 on [h,1), 0 elsewhere; C¹ so forces are smooth."""
     z = np.asarray(z, dtype=float)
-    ramp = 0.5 * (1.0 + np.cos(np.pi * (z - h) / (1.0 - h)))
-    return np.where(z < h, np.where(z >= 0, 1.0, 0.0), np.where(z < 1.0, ramp, 0.0))
+    out = np.where((z >= 0) & (z < h), 1.0, 0.0)
+    ramp = (z >= h) & (z < 1.0)
+    if ramp.any():
+        out[ramp] = 0.5 * (1.0 + np.cos(np.pi * (z[ramp] - h) / (1.0 - h)))
+    return out
 
 
 def phi(z: np.ndarray, a: float, b: float) -> np.ndarray:
@@ -102,6 +105,9 @@ def phi_beta(z: np.ndarray, params: FlockingParams) -> np.ndarray:
     return bump(z / params.d_beta, params.h_beta) * (sigma1(z - params.d_beta) - 1.0)
 
 
+_TRIU: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
 def neighbour_pairs(q: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
     """Index arrays ``(i, j)``, i < j, of all pairs closer than ``radius``."""
     n = len(q)
@@ -109,7 +115,9 @@ def neighbour_pairs(q: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarra
         empty = np.empty(0, dtype=np.intp)
         return empty, empty
     if n <= DENSE_MAX:
-        i, j = np.triu_indices(n, 1)
+        if n not in _TRIU:
+            _TRIU[n] = np.triu_indices(n, 1)
+        i, j = _TRIU[n]
         diff = q[j] - q[i]
         close = np.einsum("ij,ij->i", diff, diff) < radius * radius
         return i[close], j[close]
@@ -119,30 +127,25 @@ def neighbour_pairs(q: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarra
 
 def alpha_pair_terms(
     q: np.ndarray, p: np.ndarray, i: np.ndarray, j: np.ndarray, params: FlockingParams
-) -> tuple[np.ndarray, np.ndarray]:
-    """Per pair (i, j): gradient term on i (``grad``) and consensus term on i (``cons``).
-
-    The terms on j are the negatives (the interaction is symmetric before any masking).
-    """
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per pair (i, j), the terms acting on i: full gradient, repulsive-only gradient
+    (min(φα, 0), used between groups) and consensus. Terms on j are their negatives."""
     diff = q[j] - q[i]
-    dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-    z = sigma_norm_of_distance(dist, params.epsilon)
-    n_ij = diff / np.sqrt(1.0 + params.epsilon * dist * dist)[:, None]
-    grad = (params.c_alpha * phi_alpha(z, params))[:, None] * n_ij
+    dist2 = np.einsum("ij,ij->i", diff, diff)
+    root = np.sqrt(1.0 + params.epsilon * dist2)
+    z = (root - 1.0) / params.epsilon
+    n_ij = diff / root[:, None]
     a_ij = bump(z / params.r_alpha, params.h_alpha)
+    action = params.c_alpha * a_ij * phi(z - params.d_alpha, params.a, params.b)
+    grad = action[:, None] * n_ij
+    rep = np.minimum(action, 0.0)[:, None] * n_ij
     cons = (params.cp_alpha * a_ij)[:, None] * (p[j] - p[i])
-    return grad, cons
+    return grad, rep, cons
 
 
-def alpha_repulsive_gradient(
-    q: np.ndarray, i: np.ndarray, j: np.ndarray, params: FlockingParams
-) -> np.ndarray:
-    """Only the repulsive part of the α gradient (min(φα, 0)) on i, for pairs in other groups."""
-    diff = q[j] - q[i]
-    dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-    z = sigma_norm_of_distance(dist, params.epsilon)
-    n_ij = diff / np.sqrt(1.0 + params.epsilon * dist * dist)[:, None]
-    return (params.c_alpha * np.minimum(phi_alpha(z, params), 0.0))[:, None] * n_ij
+def row_norm(v: np.ndarray) -> np.ndarray:
+    """Euclidean length of each row; einsum avoids np.linalg.norm's per-call overhead."""
+    return np.sqrt(np.einsum("ij,ij->i", v, v))
 
 
 def accumulate(n: int, idx: np.ndarray, vectors: np.ndarray) -> np.ndarray:

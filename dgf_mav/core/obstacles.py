@@ -48,6 +48,9 @@ class Scene:
     seg_wall: np.ndarray = field(repr=False)  # (M,) wall index of each piece
     hole_lo: np.ndarray = field(repr=False)  # (H,) opening start along its wall
     hole_hi: np.ndarray = field(repr=False)
+    wall_start: np.ndarray = field(repr=False)  # (W, 2)
+    wall_normal: np.ndarray = field(repr=False)  # (W, 2)
+    wall_tangent: np.ndarray = field(repr=False)  # (W, 2)
 
     @classmethod
     def build(
@@ -95,6 +98,9 @@ class Scene:
             seg_wall=np.array(seg_wall, dtype=np.intp),
             hole_lo=np.array([h.along - h.width / 2 for h in hole_objs]),
             hole_hi=np.array([h.along + h.width / 2 for h in hole_objs]),
+            wall_start=np.array([w.start for w in wall_objs]),
+            wall_normal=np.array([w.normal for w in wall_objs]),
+            wall_tangent=np.array([w.tangent for w in wall_objs]),
         )
 
     @property
@@ -103,15 +109,11 @@ class Scene:
 
     def signed_distance(self, q: np.ndarray) -> np.ndarray:
         """(N, W) distance to each wall's line, positive on the forward (target) side."""
-        starts = np.array([w.start for w in self.walls])
-        normals = np.array([w.normal for w in self.walls])
-        return np.einsum("nwk,wk->nw", q[:, None, :] - starts[None], normals)
+        return q @ self.wall_normal.T - np.einsum("wk,wk->w", self.wall_start, self.wall_normal)
 
     def along(self, q: np.ndarray) -> np.ndarray:
         """(N, W) coordinate along each wall from its start."""
-        starts = np.array([w.start for w in self.walls])
-        tangents = np.array([w.tangent for w in self.walls])
-        return np.einsum("nwk,wk->nw", q[:, None, :] - starts[None], tangents)
+        return q @ self.wall_tangent.T - np.einsum("wk,wk->w", self.wall_start, self.wall_tangent)
 
     def opening_at(self, wall: int, along: np.ndarray) -> np.ndarray:
         """Hole index whose opening contains each ``along`` coordinate on ``wall``, else -1."""
@@ -120,20 +122,20 @@ class Scene:
             out[(along >= self.hole_lo[h]) & (along <= self.hole_hi[h])] = h
         return out
 
-    def in_hole(self, q: np.ndarray) -> np.ndarray:
+    def in_hole(self, q: np.ndarray, s: np.ndarray | None = None) -> np.ndarray:
         """(N,) index of the hole each UAV is inside (within 1 m of the plane), else -1."""
-        s = self.signed_distance(q)
-        al = self.along(q)
+        s = self.signed_distance(q) if s is None else s
         out = np.full(len(q), -1, dtype=np.int16)
         for w in range(len(self.walls)):
-            near = np.abs(s[:, w]) < IN_HOLE_DEPTH
-            if near.any():
-                hole = self.opening_at(w, al[:, w])
-                sel = near & (hole >= 0)
-                out[sel] = hole[sel]
+            near = np.flatnonzero(np.abs(s[:, w]) < IN_HOLE_DEPTH)
+            if near.size:
+                wall = self.walls[w]
+                hole = self.opening_at(w, (q[near] - wall.start) @ wall.tangent)
+                out[near[hole >= 0]] = hole[hole >= 0]
         return out
 
-    def beta_terms(self, q: np.ndarray, p: np.ndarray, params: FlockingParams) -> np.ndarray:
+    def beta_terms(self, q: np.ndarray, p: np.ndarray, params: FlockingParams,
+                   s: np.ndarray | None = None) -> np.ndarray:
         """uβ for every UAV: repulsion from, and velocity matching with, the nearest wall points.
 
         Only UAVs within r' of some wall line can feel a piece, so the projection work is done
@@ -143,7 +145,7 @@ class Scene:
         u = np.zeros((n, 2))
         if len(self.seg_len) == 0 or n == 0:
             return u
-        s = self.signed_distance(q)
+        s = self.signed_distance(q) if s is None else s
         near = np.flatnonzero((np.abs(s) < params.r_obstacle).any(axis=1))
         if near.size == 0:
             return u

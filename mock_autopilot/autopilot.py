@@ -1,0 +1,539 @@
+"""One PX4-like vehicle on MAVLink 2, sans-I/O: messages and simulated time in, messages out.
+
+The swarm owns sockets, codecs and the clock; a :class:`Vehicle` only decides what PX4 would
+do. That keeps every rule here (boot timing, arming checks, offboard entry and loss, modes,
+parameters, message intervals) testable without a socket and cheap enough for 200 vehicles.
+
+Behaviour follows PX4-FACTS.md (measured SITL) where it says something, PX4 sources otherwise.
+"""
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from mock_autopilot import modes, setpoints, streams
+from mock_autopilot.frames import Frames
+from mock_autopilot.modes import AutoSub, Main
+from mock_autopilot.params import ParamStore
+from mock_autopilot.physics import AXIS_HOLD, AXIS_POSITION, AXIS_VELOCITY, YAW_HOLD, SwarmPhysics
+
+M = mavlink
+ACCEPTED = M.MAV_RESULT_ACCEPTED
+DENIED = M.MAV_RESULT_DENIED
+UNSUPPORTED = M.MAV_RESULT_UNSUPPORTED
+TEMP_REJECTED = M.MAV_RESULT_TEMPORARILY_REJECTED
+FORCE_MAGIC = 21196  # ARM_DISARM param2 that skips checks
+
+# Offboard loss with COM_OBL_RC_ACT 0-2 and no RC: PX4 reports POSCTL but, lacking sticks,
+# descends at this rate until it lands (PX4-FACTS.md).
+NO_RC_DESCENT = 0.85
+# Setpoints must arrive at least this often to count as a live offboard stream (PX4: >= 2 Hz).
+SETPOINT_MAX_GAP = 0.5
+UPDATE_PERIOD = 0.02  # how often (sim s) mode logic and failsafes are evaluated
+
+
+@dataclass(frozen=True)
+class BootTiming:
+    """Seconds of simulated time after power-on; PX4 SITL defaults (PX4-FACTS.md).
+
+    Tests shorten these; ``--time-scale`` shortens them in wall time.
+    """
+
+    telemetry: float = 0.6  # LOCAL_POSITION_NED and the other streams start
+    heartbeat: float = 1.5  # first HEARTBEAT
+    ready: float = 4.6  # pre-arm checks pass (SYS_STATUS PREARM bit), arming allowed
+
+
+class Vehicle:
+    """PX4 behaviour for vehicle ``i`` of a :class:`SwarmPhysics`."""
+
+    def __init__(
+        self,
+        i: int,
+        *,
+        sysid: int,
+        physics: SwarmPhysics,
+        frames: Frames,
+        profile: dict[int, float] = streams.FULL,
+        boot: BootTiming = BootTiming(),
+        params: ParamStore | None = None,
+    ) -> None:
+        self.i = i
+        self.sysid = sysid
+        self.compid = M.MAV_COMP_ID_AUTOPILOT1
+        self.physics = physics
+        self.frames = frames
+        self.profile = profile
+        self.boot = boot
+        self.params = params or ParamStore.defaults(sysid=sysid)
+        self.counters: Counter[str] = Counter()
+        self.power_on(physics.time)
+
+    # ---------------------------------------------------------------- lifecycle
+
+    def power_on(self, now: float) -> None:
+        """Cold boot: state reset, parameters kept (they live in flash on PX4)."""
+        self.physics.reset(self.i)
+        self.apply_params()
+        self.boot_time = now
+        self.mode = modes.LOITER
+        self.user_mode = modes.LOITER
+        self.failsafe: str | None = None
+        self.took_off = False
+        self.landed_since: float | None = None
+        self.sp_times: tuple[float, float] = (-math.inf, -math.inf)
+        self.setpoint: setpoints.Setpoint | None = None
+        self.home_local = np.zeros(3)
+        self.home_lla = tuple(float(c) for c in self.frames.spawn_lla[self.i])
+        phase = (self.i * 0.37) % 1.0
+        self.schedule = streams.StreamSchedule(self.profile, start=now + self.boot.telemetry, phase=phase)
+        hb = M.MAVLINK_MSG_ID_HEARTBEAT
+        if hb in self.schedule.due:
+            self.schedule.due[hb] = now + self.boot.heartbeat
+            self.schedule.next_due = min(self.schedule.due.values())
+        self.next_update = now
+        self.outbox: list[mavlink.MAVLink_message] = []
+        self.reboot_requested = False
+
+    def apply_params(self) -> None:
+        p, i, ph = self.params, self.i, self.physics
+        ph.xy_vel_max[i] = p["MPC_XY_VEL_MAX"]
+        ph.acc_hor_max[i] = p["MPC_ACC_HOR_MAX"]
+        ph.z_vel_max_up[i] = p["MPC_Z_VEL_MAX_UP"]
+        ph.z_vel_max_dn[i] = p["MPC_Z_VEL_MAX_DN"]
+
+    # ---------------------------------------------------------------- state helpers
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.physics.armed[self.i])
+
+    @property
+    def landed(self) -> bool:
+        return bool(self.physics.landed[self.i])
+
+    @property
+    def mode_name(self) -> str:
+        return modes.mode_name(self.mode)
+
+    def since_boot(self, now: float) -> float:
+        return now - self.boot_time
+
+    def ms(self, now: float) -> int:
+        return int((now - self.boot_time) * 1000) & 0xFFFFFFFF
+
+    def us(self, now: float) -> int:
+        return int((now - self.boot_time) * 1e6)
+
+    def ns(self, now: float) -> int:
+        return int((now - self.boot_time) * 1e9)
+
+    def ready(self, now: float) -> bool:
+        return now - self.boot_time >= self.boot.ready
+
+    def listening(self, now: float) -> bool:
+        return now - self.boot_time >= self.boot.telemetry
+
+    def base_mode(self) -> int:
+        main, _sub = modes.split_custom_mode(self.mode)
+        flags = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        if self.armed:
+            flags |= M.MAV_MODE_FLAG_SAFETY_ARMED
+        if main in (Main.AUTO, Main.OFFBOARD):
+            flags |= M.MAV_MODE_FLAG_AUTO_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+        elif main == Main.POSCTL:
+            flags |= (
+                M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+                | M.MAV_MODE_FLAG_GUIDED_ENABLED
+                | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+            )
+        return flags
+
+    def landed_state(self) -> int:
+        if self.landed:
+            return M.MAV_LANDED_STATE_ON_GROUND
+        if self.mode == modes.LAND or self.failsafe == "descend":
+            return M.MAV_LANDED_STATE_LANDING
+        if self.mode == modes.TAKEOFF:
+            return M.MAV_LANDED_STATE_TAKEOFF
+        return M.MAV_LANDED_STATE_IN_AIR
+
+    def offboard_signal(self, now: float) -> bool:
+        """True while setpoints stream at >= 2 Hz and the last is recent (PX4's entry rule)."""
+        prev, last = self.sp_times
+        return now - last <= SETPOINT_MAX_GAP and last - prev <= SETPOINT_MAX_GAP
+
+    # ---------------------------------------------------------------- periodic work
+
+    def poll(self, now: float) -> list[mavlink.MAVLink_message]:
+        """Everything due at ``now``: mode logic, failsafes and telemetry."""
+        if now >= self.next_update:
+            self.update(now)
+            self.next_update = now + UPDATE_PERIOD
+        out = self.outbox
+        self.outbox = []
+        if now >= self.schedule.next_due:
+            builders = streams.BUILDERS
+            out.extend(builders[msgid](self, now) for msgid in self.schedule.pop_due(now))
+        return out
+
+    def update(self, now: float) -> None:
+        ph, i, p = self.physics, self.i, self.params
+        armed, landed = self.armed, self.landed
+        if not landed:
+            self.took_off = True
+            self.landed_since = None
+        elif self.landed_since is None:
+            self.landed_since = now
+        # Offboard loss: COM_OF_LOSS_T without a setpoint while in OFFBOARD.
+        if self.mode == modes.OFFBOARD and self.failsafe is None and armed:
+            if now - self.sp_times[1] > p["COM_OF_LOSS_T"]:
+                self._offboard_lost(now)
+        elif self.failsafe == "descend" and self.offboard_signal(now) and armed:
+            # The failsafe clears with its condition; the user's OFFBOARD resumes.
+            self.failsafe = None
+            self._enter(modes.OFFBOARD, now)
+        # Mode-specific progress.
+        if armed and self.mode == modes.TAKEOFF and not self.failsafe:
+            target_z = self.home_local[2] - p["MIS_TAKEOFF_ALT"]
+            if ph.pos[i, 2] <= target_z + 0.05:
+                self._enter(modes.LOITER, now)
+        if armed and self.mode == modes.RTL and not self.failsafe:
+            d = self.home_local[:2] - ph.pos[i, :2]
+            dist = float(np.hypot(*d))
+            if dist < 1.0:
+                self._land_here(p["MPC_LAND_SPEED"])
+            else:
+                ph.axis_mode[i, :2] = AXIS_VELOCITY
+                ph.vel_sp[i, :2] = d / dist * min(5.0, dist)
+                ph.acc_sp[i] = 0.0
+        # Auto-disarm: after landing (COM_DISARM_LAND) or if never taking off (COM_DISARM_PRFLT).
+        if armed and landed and self.landed_since is not None:
+            if self.took_off and now - self.landed_since >= p["COM_DISARM_LAND"]:
+                self._disarm(now, reason="landed")
+            elif not self.took_off and now - ph.armed_at[i] >= p["COM_DISARM_PRFLT"] > 0:
+                self._disarm(now, reason="preflight timeout")
+
+    # ---------------------------------------------------------------- mode machinery
+
+    def _statustext(self, severity: int, text: str) -> None:
+        self.outbox.append(M.MAVLink_statustext_message(severity, text.encode()[:50], 0, 0))
+
+    def _offboard_lost(self, now: float) -> None:
+        action = int(self.params["COM_OBL_RC_ACT"])
+        self.counters["offboard_loss"] += 1
+        self._statustext(M.MAV_SEVERITY_WARNING, "Failsafe activated: no offboard")
+        if action in (0, 1, 2):
+            # Position/altitude/manual fallback with no RC: reported as POSCTL, descends.
+            self.failsafe = "descend"
+            self.mode = modes.POSCTL
+            self._hold_xy()
+            self._set_vertical_velocity(NO_RC_DESCENT)
+        elif action == 3:
+            self.failsafe = None
+            self._enter(modes.RTL, now)
+        elif action == 4:
+            self.failsafe = None
+            self._enter(modes.LAND, now)
+        elif action == 5:
+            self.failsafe = None
+            self._enter(modes.LOITER, now)
+        else:  # 6 terminate, 7 disarm: motors off
+            self.failsafe = None
+            self._disarm(now, reason="failsafe", force=True)
+
+    def _hold_xy(self) -> None:
+        """Brake horizontally to PX4's stopping point, then hold it."""
+        ph, i = self.physics, self.i
+        v = ph.vel[i, :2]
+        brake = max(float(self.params["MPC_ACC_HOR"]), 0.5)
+        ph.axis_mode[i, :2] = AXIS_POSITION
+        ph.pos_sp[i, :2] = ph.pos[i, :2] + v * np.hypot(*v) / (2 * brake)
+        ph.vel_sp[i, :2] = 0.0
+        ph.acc_sp[i] = 0.0
+        ph.yaw_mode[i] = YAW_HOLD
+
+    def _set_vertical_velocity(self, vz: float) -> None:
+        ph, i = self.physics, self.i
+        ph.axis_mode[i, 2] = AXIS_VELOCITY
+        ph.vel_sp[i, 2] = vz
+        ph.acc_sp[i, 2] = 0.0
+
+    def _land_here(self, speed: float) -> None:
+        if self.physics.axis_mode[self.i, 2] != AXIS_VELOCITY or self.physics.vel_sp[self.i, 2] != speed:
+            self._hold_xy()
+            self._set_vertical_velocity(speed)
+
+    def _enter(self, mode: int, now: float) -> None:
+        """Switch mode and give the inner loop what that mode flies."""
+        ph, i = self.physics, self.i
+        self.mode = mode
+        if mode == modes.OFFBOARD:
+            self.user_mode = modes.OFFBOARD
+            if self.setpoint is not None:
+                setpoints.apply(self.setpoint, ph, i)
+            return
+        self.user_mode = mode
+        self.failsafe = None
+        if mode == modes.LOITER:
+            self._hold_xy()
+            ph.axis_mode[i, 2] = AXIS_POSITION
+            ph.pos_sp[i, 2] = ph.pos[i, 2] if not self.landed else 0.0
+            ph.vel_sp[i, 2] = 0.0
+        elif mode == modes.LAND:
+            self._hold_xy()
+            self._set_vertical_velocity(float(self.params["MPC_LAND_SPEED"]))
+        elif mode == modes.TAKEOFF:
+            self._hold_xy()
+            self._set_vertical_velocity(-float(self.params["MPC_TKO_SPEED"]))
+        elif mode == modes.RTL:
+            self._hold_xy()
+            ph.axis_mode[i, 2] = AXIS_POSITION
+            ph.pos_sp[i, 2] = ph.pos[i, 2]
+        else:
+            ph.axis_mode[i] = AXIS_HOLD
+
+    def _arm(self, now: float) -> None:
+        ph, i = self.physics, self.i
+        ph.set_armed(i, True)
+        self.took_off = False
+        self.landed_since = now if self.landed else None
+        if self.landed:
+            # PX4 sets home where it arms.
+            self.home_local = ph.pos[i].copy()
+            self.home_lla = self.frames.lla(i)
+        self._enter(self.mode, now)  # re-issue the mode's commands from the current state
+        self._statustext(M.MAV_SEVERITY_INFO, "Armed by external command")
+
+    def _disarm(self, now: float, *, reason: str, force: bool = False) -> None:
+        self.physics.set_armed(self.i, False)
+        self.counters[f"disarm_{reason.replace(' ', '_')}"] += 1
+        self._statustext(M.MAV_SEVERITY_INFO, f"Disarmed ({reason})")
+        if self.failsafe == "descend":
+            # As measured: once disarmed the failsafe is over and the user's mode shows again.
+            self.failsafe = None
+            self.mode = self.user_mode
+        self.physics.axis_mode[self.i] = AXIS_HOLD
+
+    # ---------------------------------------------------------------- inbound
+
+    def handle(self, msg: mavlink.MAVLink_message, now: float) -> list[mavlink.MAVLink_message]:
+        """React to one decoded message; returns the replies (sent back to the partner)."""
+        if not self.listening(now):
+            self.counters["ignored_booting"] += 1
+            return []
+        target = getattr(msg, "target_system", 0)
+        if target not in (0, self.sysid):
+            self.counters["foreign_target"] += 1
+            return []
+        handler = _HANDLERS.get(msg.get_msgId())
+        if handler is None:
+            self.counters["ignored_msg"] += 1
+            return []
+        self.counters["handled"] += 1
+        return handler(self, msg, now)
+
+    def _ack(self, msg: mavlink.MAVLink_message, command: int, result: int) -> mavlink.MAVLink_message:
+        self.counters[f"ack_{result}"] += 1
+        return M.MAVLink_command_ack_message(
+            command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+        )
+
+    def _on_command(self, msg: mavlink.MAVLink_message, now: float) -> list[mavlink.MAVLink_message]:
+        if msg.target_component not in (0, self.compid):
+            self.counters["foreign_target"] += 1
+            return []
+        if msg.get_msgId() == M.MAVLINK_MSG_ID_COMMAND_INT:
+            params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z)
+        else:
+            params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+        command = msg.command
+        handler = _COMMANDS.get(command)
+        if handler is None:
+            self.counters["unsupported_command"] += 1
+            return [self._ack(msg, command, UNSUPPORTED)]
+        result, extra = handler(self, params, now)
+        return [self._ack(msg, command, result), *extra]
+
+    def _cmd_arm(self, p: tuple, now: float) -> tuple[int, list]:
+        force = int(round(p[1])) == FORCE_MAGIC
+        if p[0] >= 0.5:
+            if self.armed:
+                return ACCEPTED, []
+            if not force:
+                if not self.ready(now):
+                    self._statustext(M.MAV_SEVERITY_CRITICAL, "Arming denied: preflight checks")
+                    return DENIED, []
+                if self.mode == modes.LAND and self.landed:
+                    self._statustext(M.MAV_SEVERITY_CRITICAL, "Arming denied: land mode")
+                    return DENIED, []
+                if self.mode == modes.OFFBOARD and not self.offboard_signal(now):
+                    return DENIED, []
+            self._arm(now)
+            return ACCEPTED, []
+        if not self.armed:
+            return ACCEPTED, []
+        if not self.landed and not force:
+            self._statustext(M.MAV_SEVERITY_CRITICAL, "Disarming denied: not landed")
+            return DENIED, []
+        self._disarm(now, reason="external command", force=force)
+        return ACCEPTED, []
+
+    def _cmd_set_mode(self, p: tuple, now: float) -> tuple[int, list]:
+        base = int(p[0])
+        if not base & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return UNSUPPORTED, []
+        main, sub = int(p[1]), int(p[2])
+        if main == Main.OFFBOARD:
+            if not self.offboard_signal(now):
+                self._statustext(M.MAV_SEVERITY_CRITICAL, "Switching to Offboard is currently not possible")
+                return DENIED, []
+            self.failsafe = None
+            self._enter(modes.OFFBOARD, now)
+            return ACCEPTED, []
+        if main == Main.AUTO:
+            mode = {
+                AutoSub.LOITER: modes.LOITER,
+                AutoSub.LAND: modes.LAND,
+                AutoSub.TAKEOFF: modes.TAKEOFF,
+                AutoSub.RTL: modes.RTL,
+            }.get(sub)
+            if mode is None:
+                return DENIED, []  # MISSION without a mission, FOLLOW_TARGET, ...
+            self._enter(mode, now)
+            return ACCEPTED, []
+        # Manual modes need RC, which a SITL/offboard set-up does not have.
+        return DENIED, []
+
+    def _cmd_takeoff(self, p: tuple, now: float) -> tuple[int, list]:
+        if not self.landed and self.mode != modes.TAKEOFF:
+            return ACCEPTED, []  # already flying: PX4 acks and keeps going
+        alt_amsl = p[6]
+        if math.isfinite(alt_amsl):
+            rel = alt_amsl - self.home_lla[2]
+            if rel > 0.5:
+                self.params.values["MIS_TAKEOFF_ALT"] = float(rel)
+        self._enter(modes.TAKEOFF, now)
+        return ACCEPTED, []
+
+    def _cmd_land(self, p: tuple, now: float) -> tuple[int, list]:
+        self._enter(modes.LAND, now)
+        return ACCEPTED, []
+
+    def _cmd_rtl(self, p: tuple, now: float) -> tuple[int, list]:
+        if self.landed:
+            return DENIED, []
+        self._enter(modes.RTL, now)
+        return ACCEPTED, []
+
+    def _cmd_set_interval(self, p: tuple, now: float) -> tuple[int, list]:
+        msgid = int(p[0])
+        if msgid not in streams.BUILDERS:
+            return DENIED, []
+        self.schedule.set_interval(msgid, p[1], now)
+        return ACCEPTED, []
+
+    def _cmd_get_interval(self, p: tuple, now: float) -> tuple[int, list]:
+        msgid = int(p[0])
+        interval = self.schedule.interval_us(msgid) if msgid in streams.BUILDERS else 0
+        return ACCEPTED, [M.MAVLink_message_interval_message(msgid, interval)]
+
+    def _cmd_request_message(self, p: tuple, now: float) -> tuple[int, list]:
+        builder = streams.BUILDERS.get(int(p[0]))
+        if builder is None:
+            return DENIED, []
+        return ACCEPTED, [builder(self, now)]
+
+    def _cmd_request_version(self, p: tuple, now: float) -> tuple[int, list]:
+        return ACCEPTED, [streams.autopilot_version(self, now)]
+
+    def _cmd_reboot(self, p: tuple, now: float) -> tuple[int, list]:
+        if int(p[0]) != 1 or self.armed:
+            return DENIED, []
+        self.reboot_requested = True  # the swarm reboots us after the ACK has gone out
+        return ACCEPTED, []
+
+    def _on_setpoint(self, msg: mavlink.MAVLink_message, now: float) -> list[mavlink.MAVLink_message]:
+        sp = setpoints.parse(msg, self.physics, self.i)
+        if sp is None:
+            self.counters["invalid_setpoint"] += 1
+            return []
+        self.counters["setpoints"] += 1
+        self.setpoint = sp
+        self.sp_times = (self.sp_times[1], now)
+        if self.mode == modes.OFFBOARD and self.failsafe is None:
+            setpoints.apply(sp, self.physics, self.i)
+        return []
+
+    def _on_param_list(self, msg: mavlink.MAVLink_message, now: float) -> list[mavlink.MAVLink_message]:
+        return [self.params.message(name) for name in self.params.names()]
+
+    def _on_param_read(self, msg: mavlink.MAVLink_message, now: float) -> list[mavlink.MAVLink_message]:
+        names = self.params.names()
+        name = _param_name(msg.param_id)
+        if msg.param_index >= 0:
+            if msg.param_index >= len(names):
+                return []
+            name = names[msg.param_index]
+        if name not in self.params.values:
+            self.counters["unknown_param"] += 1
+            return []
+        return [self.params.message(name)]
+
+    def _on_param_set(self, msg: mavlink.MAVLink_message, now: float) -> list[mavlink.MAVLink_message]:
+        name = _param_name(msg.param_id)
+        if not self.params.set_from_wire(name, msg.param_value, msg.param_type):
+            self.counters["unknown_param"] += 1
+            self._statustext(M.MAV_SEVERITY_ERROR, f"unknown param: {name}")
+            return []
+        self.apply_params()
+        return [self.params.message(name)]
+
+    def _on_timesync(self, msg: mavlink.MAVLink_message, now: float) -> list[mavlink.MAVLink_message]:
+        if msg.tc1 != 0:
+            return []  # a reply to our own request
+        return [M.MAVLink_timesync_message(self.ns(now), msg.ts1)]
+
+    def _on_ping(self, msg: mavlink.MAVLink_message, now: float) -> list[mavlink.MAVLink_message]:
+        if msg.target_system != 0:
+            return []  # a response to a ping of ours
+        return [M.MAVLink_ping_message(msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent())]
+
+    def _on_heartbeat(self, msg: mavlink.MAVLink_message, now: float) -> list[mavlink.MAVLink_message]:
+        return []
+
+
+def _param_name(raw: bytes | str) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "replace")
+    return raw.split("\x00", 1)[0]
+
+
+_HANDLERS = {
+    M.MAVLINK_MSG_ID_COMMAND_LONG: Vehicle._on_command,
+    M.MAVLINK_MSG_ID_COMMAND_INT: Vehicle._on_command,
+    M.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: Vehicle._on_setpoint,
+    M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: Vehicle._on_param_list,
+    M.MAVLINK_MSG_ID_PARAM_REQUEST_READ: Vehicle._on_param_read,
+    M.MAVLINK_MSG_ID_PARAM_SET: Vehicle._on_param_set,
+    M.MAVLINK_MSG_ID_TIMESYNC: Vehicle._on_timesync,
+    M.MAVLINK_MSG_ID_PING: Vehicle._on_ping,
+    M.MAVLINK_MSG_ID_HEARTBEAT: Vehicle._on_heartbeat,
+}
+
+_COMMANDS = {
+    M.MAV_CMD_COMPONENT_ARM_DISARM: Vehicle._cmd_arm,
+    M.MAV_CMD_DO_SET_MODE: Vehicle._cmd_set_mode,
+    M.MAV_CMD_NAV_TAKEOFF: Vehicle._cmd_takeoff,
+    M.MAV_CMD_NAV_LAND: Vehicle._cmd_land,
+    M.MAV_CMD_NAV_RETURN_TO_LAUNCH: Vehicle._cmd_rtl,
+    M.MAV_CMD_SET_MESSAGE_INTERVAL: Vehicle._cmd_set_interval,
+    M.MAV_CMD_GET_MESSAGE_INTERVAL: Vehicle._cmd_get_interval,
+    M.MAV_CMD_REQUEST_MESSAGE: Vehicle._cmd_request_message,
+    M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: Vehicle._cmd_request_version,
+    M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: Vehicle._cmd_reboot,
+}

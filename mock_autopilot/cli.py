@@ -1,0 +1,126 @@
+"""``mock-autopilot``: run a mock PX4 swarm until SIGINT/SIGTERM.
+
+Thin on purpose: parse, validate into one-line errors (exit 2), start :class:`MockSwarm`,
+wait for a signal, close the sockets, exit 0.
+"""
+from __future__ import annotations
+
+import argparse
+import asyncio
+import signal
+import sys
+from collections.abc import Sequence
+
+from dgf_mav.errors import DgfMavError, InputError
+from dgf_mav.link.codec import SigningConfig
+from dgf_mav.mission import load_mission
+from mock_autopilot.swarm import MockSwarm
+
+PROG = "mock-autopilot"
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise InputError(message)
+
+
+def _origin(text: str) -> tuple[float, float, float]:
+    try:
+        lat, lon, alt = (float(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--origin must be LAT,LON,ALT, got {text!r}") from None
+    if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+        raise argparse.ArgumentTypeError(f"--origin latitude/longitude out of range: {text!r}")
+    return lat, lon, alt
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=PROG, description="Mock PX4 multicopter swarm on MAVLink 2 over UDP (SITL ports).")
+    p.add_argument("--count", type=int, help="number of vehicles (default: the mission's swarm.count, else 1)")
+    p.add_argument("--base-port", type=int, default=14540, help="vehicle i sends to 127.0.0.1:BASE+i")
+    p.add_argument("--local-port-base", type=int, default=14580, help="vehicle i binds LOCAL+i (PX4: 14580)")
+    p.add_argument("--spawn", metavar="MISSION", help="place vehicles at the mission's spawn points")
+    p.add_argument("--origin", type=_origin, help="LAT,LON,ALT of the mission frame origin")
+    p.add_argument("--time-scale", type=float, default=1.0, help="simulated seconds per wall second")
+    p.add_argument("--loss", type=float, default=0.0, help="drop probability per datagram, both ways")
+    p.add_argument("--delay", type=float, default=0.0, metavar="MS", help="added latency per datagram")
+    p.add_argument("--jitter", type=float, default=0.0, metavar="MS", help="uniform +- jitter (reorders)")
+    p.add_argument("--signing-key", metavar="HEX", help="32-byte MAVLink 2 signing key, 64 hex digits")
+    p.add_argument("--seed", type=int, help="seed for loss/jitter and GPS noise")
+    p.add_argument("--gps-noise", type=float, default=0.0, metavar="M", help="GPS-like wander, metres")
+    p.add_argument("--lean", action="store_true", help="stream only HEARTBEAT, LOCAL_POSITION_NED and "
+                   "GLOBAL_POSITION_INT (50 Hz): for big swarms")
+    p.add_argument("--partner", choices=("first", "last"), default="first",
+                   help="reply to the first sender (PX4) or follow the last one")
+    return p
+
+
+def _swarm_from_args(args: argparse.Namespace) -> MockSwarm:
+    mission = load_mission(args.spawn) if args.spawn else None
+    count = args.count if args.count is not None else (mission.swarm.count if mission else 1)
+    if count < 1:
+        raise InputError(f"--count must be at least 1, got {count}")
+    if not args.time_scale > 0:
+        raise InputError(f"--time-scale must be positive, got {args.time_scale}")
+    if not 0.0 <= args.loss <= 1.0:
+        raise InputError(f"--loss must be in [0, 1], got {args.loss}")
+    if args.delay < 0 or args.jitter < 0:
+        raise InputError("--delay and --jitter must not be negative")
+    for name, base in (("--base-port", args.base_port), ("--local-port-base", args.local_port_base)):
+        if not (1 <= base and base + count - 1 <= 65535):
+            raise InputError(f"{name} {base} leaves no room for {count} vehicles")
+    try:
+        signing = SigningConfig.from_hex(args.signing_key)
+    except ValueError as err:
+        raise InputError(f"--signing-key: {err}") from None
+    return MockSwarm(
+        count=count,
+        base_port=args.base_port,
+        local_port_base=args.local_port_base,
+        mission=mission,
+        origin=args.origin,
+        time_scale=args.time_scale,
+        loss=args.loss,
+        delay_ms=args.delay,
+        jitter_ms=args.jitter,
+        signing=signing,
+        seed=args.seed,
+        profile="lean" if args.lean else "full",
+        gps_noise=args.gps_noise,
+        partner=args.partner,
+    )
+
+
+async def _serve(swarm: MockSwarm) -> None:
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    async with swarm:
+        n = swarm.count
+        print(
+            f"{PROG}: {n} vehicle(s), sysid 1-{n}, UDP {swarm.host}:{swarm.local_port_base}-"
+            f"{swarm.local_port_base + n - 1} -> {swarm.remote_host}:{swarm.base_port}-"
+            f"{swarm.base_port + n - 1}, time scale {swarm.time_scale:g}",
+            flush=True,
+        )
+        await stop.wait()
+    print(f"{PROG}: stopped", flush=True)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        swarm = _swarm_from_args(args)
+        asyncio.run(_serve(swarm))
+    except DgfMavError as err:
+        print(f"{PROG}: error: {err}", file=sys.stderr)
+        return err.exit_code
+    except ValueError as err:
+        print(f"{PROG}: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

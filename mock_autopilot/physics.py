@@ -1,0 +1,164 @@
+"""Swarm-wide multicopter point-mass physics: one numpy step moves every vehicle.
+
+Why a double integrator with a first-order velocity loop and not a rigid-body model: the ground
+controller only sees PX4's *closed* position/velocity loop, which behaves like "velocity follows
+the setpoint with a ~0.2 s lag, within acceleration and speed limits". Reproducing that is
+enough to make the controller's gains meaningful, and vectorising it over all vehicles keeps
+200 vehicles at 200 Hz well under a millisecond per step.
+
+Frame: each vehicle's own local NED about its spawn point, ground at z = 0 (z down).
+All per-vehicle quantities are rows of arrays indexed by vehicle; the autopilot writes the
+command arrays (``axis_mode``, ``pos_sp``, ``vel_sp``, ``acc_sp``, ...) and reads the state.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+GRAVITY = 9.80665
+
+# Per-axis command modes (what the autopilot asks the inner loop to track on that axis).
+AXIS_HOLD = 0  # brake to zero velocity (no setpoint for this axis)
+AXIS_POSITION = 1  # P controller on position, velocity setpoint as feed-forward
+AXIS_VELOCITY = 2  # track velocity, acceleration as feed-forward
+AXIS_ACCEL = 3  # acceleration only
+
+YAW_HOLD = 0
+YAW_ANGLE = 1
+YAW_RATE = 2
+
+
+@dataclass(frozen=True)
+class Limits:
+    """PX4 defaults (verified in PX4 mc_pos_control params): the vehicle's envelope.
+
+    ``acc_hor_max`` is MPC_ACC_HOR_MAX (velocity-controlled modes, offboard); ``acc_hor`` is
+    MPC_ACC_HOR (auto modes such as Hold braking). Vertical acceleration limits are
+    MPC_ACC_UP_MAX / MPC_ACC_DOWN_MAX.
+    """
+
+    xy_vel_max: float = 12.0  # MPC_XY_VEL_MAX
+    acc_hor_max: float = 5.0  # MPC_ACC_HOR_MAX
+    acc_hor: float = 3.0  # MPC_ACC_HOR
+    z_vel_max_up: float = 3.0  # MPC_Z_VEL_MAX_UP
+    z_vel_max_dn: float = 1.5  # MPC_Z_VEL_MAX_DN
+    acc_up_max: float = 4.0  # MPC_ACC_UP_MAX
+    acc_down_max: float = 3.0  # MPC_ACC_DOWN_MAX
+    xy_p: float = 0.95  # MPC_XY_P
+    z_p: float = 1.0  # MPC_Z_P
+    vel_tau: float = 0.2  # first-order velocity-loop time constant, seconds
+    yaw_rate_max: float = np.deg2rad(200.0)  # MPC_YAWRAUTO_MAX-ish
+    spool_up_s: float = 1.0  # COM_SPOOLUP_TIME: no lift right after arming
+    land_detect_s: float = 1.0  # time on the ground, still, before "landed" is declared
+
+
+class SwarmPhysics:
+    """State and command arrays for ``n`` vehicles, stepped together."""
+
+    def __init__(self, n: int, *, limits: Limits = Limits()) -> None:
+        self.n = n
+        self.limits = limits
+        self.pos = np.zeros((n, 3))
+        self.vel = np.zeros((n, 3))
+        self.acc = np.zeros((n, 3))  # achieved acceleration of the last step (for attitude)
+        self.yaw = np.zeros(n)
+        self.yaw_rate = np.zeros(n)
+        # Commands (written by the autopilot).
+        self.axis_mode = np.zeros((n, 3), dtype=np.int8)
+        self.pos_sp = np.zeros((n, 3))
+        self.vel_sp = np.zeros((n, 3))
+        self.acc_sp = np.zeros((n, 3))
+        self.yaw_mode = np.zeros(n, dtype=np.int8)
+        self.yaw_sp = np.zeros(n)
+        self.yaw_rate_sp = np.zeros(n)
+        # Per-vehicle limits, so PARAM_SET on one vehicle changes only that vehicle.
+        self.xy_vel_max = np.full(n, limits.xy_vel_max)
+        self.acc_hor_max = np.full(n, limits.acc_hor_max)
+        self.z_vel_max_up = np.full(n, limits.z_vel_max_up)
+        self.z_vel_max_dn = np.full(n, limits.z_vel_max_dn)
+        # Motors and ground.
+        self.armed = np.zeros(n, dtype=bool)
+        self.armed_at = np.zeros(n)
+        self.landed = np.ones(n, dtype=bool)
+        self.ground_since = np.zeros(n)
+        self.time = 0.0
+
+    def reset(self, i: int) -> None:
+        """Put vehicle ``i`` back on the ground at its origin, disarmed (reboot)."""
+        for arr in (self.pos, self.vel, self.acc, self.pos_sp, self.vel_sp, self.acc_sp):
+            arr[i] = 0.0
+        self.axis_mode[i] = AXIS_HOLD
+        self.yaw[i] = self.yaw_rate[i] = self.yaw_sp[i] = self.yaw_rate_sp[i] = 0.0
+        self.yaw_mode[i] = YAW_HOLD
+        self.armed[i] = False
+        self.landed[i] = True
+        self.ground_since[i] = self.time
+
+    def set_armed(self, i: int, armed: bool) -> None:
+        self.armed[i] = armed
+        if armed:
+            self.armed_at[i] = self.time
+
+    def step(self, dt: float) -> None:
+        """Advance every vehicle by ``dt`` seconds of simulated time."""
+        lim = self.limits
+        pos, vel = self.pos, self.vel
+        mode = self.axis_mode
+        # Velocity target per axis.
+        p_gain = np.array([lim.xy_p, lim.xy_p, lim.z_p])
+        v_target = np.where(mode == AXIS_POSITION, p_gain * (self.pos_sp - pos) + self.vel_sp, 0.0)
+        v_target = np.where(mode == AXIS_VELOCITY, self.vel_sp, v_target)
+        # Speed limits: horizontal norm, vertical asymmetric (NED: negative z is up).
+        h = np.hypot(v_target[:, 0], v_target[:, 1])
+        scale = np.minimum(1.0, self.xy_vel_max / np.maximum(h, 1e-9))
+        v_target[:, 0] *= scale
+        v_target[:, 1] *= scale
+        v_target[:, 2] = np.clip(v_target[:, 2], -self.z_vel_max_up, self.z_vel_max_dn)
+        # Inner loop: first-order tracking plus feed-forward; accel-only axes take acc_sp.
+        ff = np.where((mode == AXIS_VELOCITY) | (mode == AXIS_ACCEL), self.acc_sp, 0.0)
+        a = np.where(mode == AXIS_ACCEL, ff, (v_target - vel) / lim.vel_tau + ff)
+        ah = np.hypot(a[:, 0], a[:, 1])
+        scale = np.minimum(1.0, self.acc_hor_max / np.maximum(ah, 1e-9))
+        a[:, 0] *= scale
+        a[:, 1] *= scale
+        a[:, 2] = np.clip(a[:, 2], -lim.acc_up_max, lim.acc_down_max)
+        # No lift: disarmed, spooling up, or landed and not asked to climb.
+        spooling = (self.time - self.armed_at) < lim.spool_up_s
+        wants_up = a[:, 2] < -0.05
+        grounded = ~self.armed | (self.landed & (spooling | ~wants_up))
+        airborne_unpowered = ~self.armed & (pos[:, 2] < -0.01)
+        a[grounded] = 0.0
+        a[airborne_unpowered] = (0.0, 0.0, GRAVITY)  # disarmed in the air: it falls
+        vel += a * dt
+        vel[grounded & ~airborne_unpowered] = 0.0
+        pos += vel * dt
+        # Ground contact at z = 0 (the spawn ground level).
+        below = pos[:, 2] >= 0.0
+        pos[below, 2] = 0.0
+        hit = below & (vel[:, 2] > 0.0)
+        vel[hit] = 0.0
+        self.acc = np.where(grounded[:, None], 0.0, a)
+        # Takeoff: powered and off the ground.
+        self.landed &= ~(self.armed & (pos[:, 2] < -0.05))
+        # Land detection: on the ground, still, and not climbing, for land_detect_s.
+        resting = below & (np.abs(vel).max(axis=1) < 0.1) & ~wants_up
+        self.ground_since = np.where(resting, self.ground_since, self.time + dt)
+        self.landed |= resting & (self.time + dt - self.ground_since >= lim.land_detect_s)
+        # Yaw.
+        err = (self.yaw_sp - self.yaw + np.pi) % (2 * np.pi) - np.pi
+        rate = np.where(self.yaw_mode == YAW_ANGLE, 2.0 * err, 0.0)
+        rate = np.where(self.yaw_mode == YAW_RATE, self.yaw_rate_sp, rate)
+        rate = np.clip(rate, -lim.yaw_rate_max, lim.yaw_rate_max)
+        rate[~self.armed | self.landed] = 0.0
+        self.yaw_rate = rate
+        self.yaw = (self.yaw + rate * dt + np.pi) % (2 * np.pi) - np.pi
+        self.time += dt
+
+    def attitude(self, i: int) -> tuple[float, float, float]:
+        """(roll, pitch, yaw) radians implied by the horizontal acceleration (small-tilt)."""
+        ax, ay = self.acc[i, 0], self.acc[i, 1]
+        yaw = float(self.yaw[i])
+        c, s = np.cos(yaw), np.sin(yaw)
+        fwd, right = c * ax + s * ay, -s * ax + c * ay
+        return float(np.arctan2(right, GRAVITY)), float(-np.arctan2(fwd, GRAVITY)), yaw

@@ -1,0 +1,367 @@
+"""N mock PX4 vehicles in one asyncio process: sockets, the shared clock, fault injection.
+
+Why one swarm-wide tick instead of a task per vehicle: 200 vehicles × ~20 streams as separate
+asyncio timers cost more in scheduling than in work. One loop steps the vectorised physics at
+a fixed simulated rate, then asks each vehicle for what is due (a single comparison when
+nothing is). Sockets follow PX4 SITL: vehicle i binds ``local_port_base + i`` and sends to
+``remote_host:base_port + i``.
+
+Partner address, as PX4's mavlink_receiver does it for a link whose configured partner is
+localhost: the first datagram received fixes the partner to its sender, once
+(``partner="first"``). ``partner="last"`` follows every new sender instead (handy when several
+clients take turns in a test).
+"""
+from __future__ import annotations
+
+import asyncio
+import math
+import time
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from dgf_mav.core.spawn import spawn_positions
+from dgf_mav.errors import LinkError
+from dgf_mav.link.codec import DISABLED, MavCodec, SigningConfig
+from dgf_mav.mission import Mission, load_mission
+from mock_autopilot import streams
+from mock_autopilot.autopilot import BootTiming, Vehicle
+from mock_autopilot.faults import FaultInjector
+from mock_autopilot.frames import DEFAULT_ORIGIN, Frames
+from mock_autopilot.physics import SwarmPhysics
+
+Address = tuple[str, int]
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """A snapshot for assertions; positions in the mission frame (NED metres about origin)."""
+
+    sysid: int
+    position: tuple[float, float, float]
+    local_position: tuple[float, float, float]
+    velocity: tuple[float, float, float]
+    mode: int
+    mode_name: str
+    armed: bool
+    landed: bool
+    alive: bool
+    sim_time: float
+
+
+class _Endpoint(asyncio.DatagramProtocol):
+    def __init__(self, swarm: "MockSwarm", i: int) -> None:
+        self.swarm = swarm
+        self.i = i
+
+    def datagram_received(self, data: bytes, addr: Address) -> None:  # type: ignore[override]
+        self.swarm._inbound(self.i, data, addr)
+
+    def error_received(self, exc: Exception) -> None:
+        # ICMP port unreachable while nobody listens yet: normal for UDP telemetry.
+        self.swarm.counters["socket_errors"] += 1
+
+
+def line_spawn(count: int, spacing: float = 6.0) -> np.ndarray:
+    """Default placement without a mission: a row along east, ``spacing`` metres apart."""
+    spawn = np.zeros((count, 2))
+    spawn[:, 1] = np.arange(count) * spacing
+    return spawn
+
+
+class MockSwarm:
+    """``async with MockSwarm(count=3, base_port=...) as swarm:`` runs N vehicles until exit."""
+
+    def __init__(
+        self,
+        *,
+        count: int,
+        base_port: int = 14540,
+        local_port_base: int = 14580,
+        host: str = "127.0.0.1",
+        remote_host: str = "127.0.0.1",
+        mission: Mission | str | Path | None = None,
+        spawn: np.ndarray | Sequence[Sequence[float]] | None = None,
+        origin: tuple[float, float, float] | None = None,
+        time_scale: float = 1.0,
+        loss: float = 0.0,
+        delay_ms: float = 0.0,
+        jitter_ms: float = 0.0,
+        signing: SigningConfig | str | None = None,
+        seed: int | None = None,
+        profile: str | dict[int, float] = "full",
+        boot: BootTiming = BootTiming(),
+        gps_noise: float = 0.0,
+        physics_rate: float = 200.0,
+        partner: str = "first",
+    ) -> None:
+        if count < 1:
+            raise ValueError("count must be at least 1")
+        if time_scale <= 0 or not math.isfinite(time_scale):
+            raise ValueError("time_scale must be a positive number")
+        if physics_rate < 100:
+            raise ValueError("physics_rate must be at least 100 Hz")
+        if partner not in ("first", "last"):
+            raise ValueError("partner must be 'first' or 'last'")
+        for port in (base_port, base_port + count - 1, local_port_base, local_port_base + count - 1):
+            if not 1 <= port <= 65535:
+                raise ValueError(f"port {port} out of range for {count} vehicles")
+        if isinstance(mission, (str, Path)):
+            mission = load_mission(mission)
+        self.mission = mission
+        if spawn is None and mission is not None:
+            sp = mission.swarm.spawn
+            spawn = spawn_positions(
+                count, center=sp.center, radius=sp.radius, min_spacing=sp.min_spacing, seed=sp.seed
+            )
+        spawn_ne = line_spawn(count) if spawn is None else np.asarray(spawn, dtype=float).reshape(count, 2)
+        if origin is None:
+            origin = (mission.origin.lat, mission.origin.lon, mission.origin.alt) if mission else DEFAULT_ORIGIN
+        self.count = count
+        self.base_port = base_port
+        self.local_port_base = local_port_base
+        self.host = host
+        self.remote_host = remote_host
+        self.time_scale = float(time_scale)
+        self.dt = 1.0 / physics_rate
+        self.signing = SigningConfig.from_hex(signing) if isinstance(signing, str) else (signing or DISABLED)
+        self.profile = streams.PROFILES[profile] if isinstance(profile, str) else profile
+        self.boot = boot
+        self.partner_policy = partner
+        self.physics = SwarmPhysics(count)
+        self.frames = Frames(self.physics, origin=origin, spawn_ne=spawn_ne)
+        self._rng = np.random.default_rng(seed)
+        self.gps_noise = gps_noise
+        self.faults_out = FaultInjector(loss=loss, delay_ms=delay_ms, jitter_ms=jitter_ms, seed=seed)
+        self.faults_in = FaultInjector(
+            loss=loss, delay_ms=delay_ms, jitter_ms=jitter_ms, seed=None if seed is None else seed + 1
+        )
+        self.vehicles = [
+            Vehicle(i, sysid=i + 1, physics=self.physics, frames=self.frames, profile=self.profile, boot=boot)
+            for i in range(count)
+        ]
+        self.codecs = [self._codec(i) for i in range(count)]
+        self.alive = [True] * count
+        self.partners: list[Address] = [(remote_host, base_port + i) for i in range(count)]
+        self._latched = [False] * count
+        self.counters: Counter[str] = Counter()
+        self.tx = [0] * count
+        self.rx = [0] * count
+        self._transports: list[asyncio.DatagramTransport] = []
+        self._task: asyncio.Task | None = None
+        self._wall0 = 0.0
+        self._sim0 = 0.0
+        self.max_lag = 0.0  # worst simulated-time lag behind the wall clock × time_scale
+
+    def _codec(self, i: int) -> MavCodec:
+        return MavCodec(sysid=i + 1, compid=mavlink.MAV_COMP_ID_AUTOPILOT1, signing=self.signing)
+
+    # ---------------------------------------------------------------- lifecycle
+
+    async def start(self) -> "MockSwarm":
+        loop = asyncio.get_running_loop()
+        try:
+            for i in range(self.count):
+                transport, _ = await loop.create_datagram_endpoint(
+                    lambda i=i: _Endpoint(self, i), local_addr=(self.host, self.local_port_base + i)
+                )
+                self._transports.append(transport)  # type: ignore[arg-type]
+        except OSError as err:
+            self._close()
+            raise LinkError(
+                f"cannot bind UDP {self.host}:{self.local_port_base + len(self._transports)}: {err.strerror or err}"
+            ) from None
+        self._wall0 = time.monotonic()
+        self._sim0 = self.physics.time
+        self._task = asyncio.create_task(self._run(), name="mock-swarm-tick")
+        return self
+
+    async def stop(self) -> None:
+        if self._task is not None:
+            self._task.cancel()
+            try:
+                await self._task
+            except asyncio.CancelledError:
+                pass
+            self._task = None
+        self._close()
+
+    def _close(self) -> None:
+        for transport in self._transports:
+            transport.close()
+        self._transports = []
+
+    async def __aenter__(self) -> "MockSwarm":
+        return await self.start()
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.stop()
+
+    async def run_until(self, stop: asyncio.Event) -> None:
+        """Serve until ``stop`` is set (the CLI's SIGINT/SIGTERM handler sets it)."""
+        await stop.wait()
+
+    # ---------------------------------------------------------------- clock and tick
+
+    def target_sim_time(self) -> float:
+        """Where simulated time should be now, from the wall clock."""
+        return self._sim0 + (time.monotonic() - self._wall0) * self.time_scale
+
+    @property
+    def sim_time(self) -> float:
+        return self.physics.time
+
+    async def _run(self) -> None:
+        wall_tick = max(self.dt / self.time_scale, 0.001)
+        next_wall = time.monotonic()
+        while True:
+            self._tick()
+            next_wall += wall_tick
+            delay = next_wall - time.monotonic()
+            if delay < -0.5:  # fell far behind (suspended, overloaded): do not spin to catch up
+                next_wall = time.monotonic()
+                delay = 0.0
+            await asyncio.sleep(max(delay, 0.0))
+
+    def _tick(self) -> None:
+        physics = self.physics
+        target = self.target_sim_time()
+        steps = 0
+        while physics.time + self.dt <= target + 1e-9 and steps < 200:
+            if self.gps_noise > 0:
+                self._wander()
+            physics.step(self.dt)
+            steps += 1
+        self.max_lag = max(self.max_lag, target - physics.time - self.dt)
+        now = physics.time
+        for i, vehicle in enumerate(self.vehicles):
+            if not self.alive[i]:
+                continue
+            if now >= vehicle.next_update or now >= vehicle.schedule.next_due or vehicle.outbox:
+                msgs = vehicle.poll(now)
+                if msgs:
+                    self._send(i, msgs)
+            if vehicle.reboot_requested:
+                self.reboot(i)
+
+    def _wander(self) -> None:
+        """GPS-like random walk of a few metres, pulled back towards zero."""
+        noise = self.frames.noise
+        noise += self._rng.normal(0.0, self.gps_noise * math.sqrt(self.dt), noise.shape) - noise * self.dt * 0.2
+        noise[:, 2] *= 0.5
+
+    # ---------------------------------------------------------------- bytes in and out
+
+    def _send(self, i: int, msgs: list[mavlink.MAVLink_message]) -> None:
+        if not self._transports:
+            return
+        transport = self._transports[i]
+        addr = self.partners[i]
+        codec = self.codecs[i]
+        faults = self.faults_out
+        loop = asyncio.get_running_loop() if faults.active else None
+        for msg in msgs:
+            data = codec.encode(msg)
+            self.tx[i] += 1
+            if loop is None:
+                transport.sendto(data, addr)
+                continue
+            delay = faults.plan()
+            if delay is None:
+                continue
+            if delay == 0:
+                transport.sendto(data, addr)
+            else:
+                loop.call_later(delay, self._sendto_later, i, transport, data, addr)
+
+    def _sendto_later(self, i: int, transport: asyncio.DatagramTransport, data: bytes, addr: Address) -> None:
+        if not transport.is_closing() and self.alive[i]:
+            transport.sendto(data, addr)
+
+    def _inbound(self, i: int, data: bytes, addr: Address) -> None:
+        if not self.alive[i]:
+            self.counters["rx_while_dead"] += 1
+            return
+        faults = self.faults_in
+        if faults.active:
+            delay = faults.plan()
+            if delay is None:
+                return
+            if delay > 0:
+                asyncio.get_running_loop().call_later(delay, self._receive, i, data, addr)
+                return
+        self._receive(i, data, addr)
+
+    def _receive(self, i: int, data: bytes, addr: Address) -> None:
+        if not self.alive[i]:
+            return
+        self.rx[i] += 1
+        if self.partner_policy == "last" or not self._latched[i]:
+            self.partners[i] = (addr[0], addr[1])
+            self._latched[i] = True
+        vehicle = self.vehicles[i]
+        now = self.physics.time
+        replies: list[mavlink.MAVLink_message] = []
+        for msg in self.codecs[i].decode(data):
+            replies.extend(vehicle.handle(msg, now))
+        if replies:
+            self._send(i, replies)
+        if vehicle.reboot_requested:
+            self.reboot(i)
+
+    # ---------------------------------------------------------------- faults for tests
+
+    def kill(self, i: int) -> None:
+        """Vehicle ``i`` goes silent both ways (a crashed or powered-off autopilot)."""
+        self.alive[i] = False
+
+    def reboot(self, i: int) -> None:
+        """Power-cycle vehicle ``i``: state reset on the ground at its spawn, boot delays again."""
+        self.vehicles[i].power_on(self.physics.time)
+        self.codecs[i] = self._codec(i)
+        self.partners[i] = (self.remote_host, self.base_port + i)
+        self._latched[i] = False
+        self.alive[i] = True
+
+    # ---------------------------------------------------------------- inspection
+
+    def positions(self) -> np.ndarray:
+        """``(count, 3)`` NED metres in the mission frame."""
+        return self.frames.mission_position()
+
+    def state(self, i: int) -> VehicleState:
+        v = self.vehicles[i]
+        ph = self.physics
+        pos = self.frames.mission_position()[i]
+        return VehicleState(
+            sysid=v.sysid,
+            position=tuple(float(c) for c in pos),  # type: ignore[arg-type]
+            local_position=tuple(float(c) for c in ph.pos[i]),  # type: ignore[arg-type]
+            velocity=tuple(float(c) for c in ph.vel[i]),  # type: ignore[arg-type]
+            mode=v.mode,
+            mode_name=v.mode_name,
+            armed=v.armed,
+            landed=v.landed,
+            alive=self.alive[i],
+            sim_time=ph.time,
+        )
+
+    def stats(self, i: int) -> dict[str, int]:
+        """Counters of vehicle ``i``: decode drops, refusals, handled messages, datagrams."""
+        out = dict(self.codecs[i].stats.as_dict())
+        out.update(self.vehicles[i].counters)
+        out["tx_datagrams"] = self.tx[i]
+        out["rx_datagrams"] = self.rx[i]
+        return out
+
+    async def wait_for(self, condition: Callable[[], bool], *, timeout: float, what: str = "condition") -> None:
+        """Poll ``condition`` every few ms of wall time; raise ``TimeoutError`` naming ``what``."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"timed out after {timeout} s waiting for {what}")
+            await asyncio.sleep(0.01)

@@ -51,6 +51,7 @@ class GameParams:
     aim_beyond: float = 2.0
     exit_clearance: float = 6.0
     handover: float = 3.0  # next passage is granted once the passer is this far past the wall
+                           # (negative: that far before it, so passages overlap)
     wait_attraction: float = 0.0  # S4 target attraction, 0 = the paper's (damping only)
     pass_gain: float = 1.0  # multiplies cqγ for the passing UAV (S3)
     assignment_tables: tuple[BimatrixGame, BimatrixGame] = (TABLE_2, TABLE_3)
@@ -244,7 +245,8 @@ class Controller:
             crossed = self.stage[i] > w
             if not active[i] or (crossed and s[i, w] >= game.exit_clearance):
                 self.pass_hole[i] = -1
-            if self.pass_hole[i] < 0 or (crossed and s[i, w] >= game.handover):
+            ahead = s[i, w] if crossed else min(s[i, w], 0.0)
+            if self.pass_hole[i] < 0 or ahead >= game.handover and (crossed or game.handover < 0):
                 self.passer[h] = -1
         for i in np.flatnonzero(self.pass_hole >= 0):  # clearing passers no longer tracked per hole
             h = self.pass_hole[i]
@@ -323,9 +325,13 @@ class Controller:
         passing = self.pass_hole >= 0
         full = (groups[i] == groups[j]) & active[i] & active[j] & ~passing[i] & ~passing[j]
         pair = np.where(full[:, None], grad + cons, rep)
-        recv = active & ~passing
+        # Asymmetric S3: a passing UAV ignores the others, they still feel its repulsion. Two
+        # passers (one clearing the exit, one entering) repel each other so that the next
+        # passage can start before the previous one is out.
+        recv_i = active[i] & (~passing[i] | passing[j])
+        recv_j = active[j] & (~passing[j] | passing[i])
         idx = np.concatenate([i, j])
-        vec = np.concatenate([pair * recv[i][:, None], -pair * recv[j][:, None]])
+        vec = np.concatenate([pair * recv_i[:, None], -pair * recv_j[:, None]])
         return accumulate(self.n, idx, vec)
 
     def _gamma(self, q: np.ndarray, p: np.ndarray, s: np.ndarray) -> np.ndarray:

@@ -335,7 +335,15 @@ class Vehicle:
             self.counters["ignored_msg"] += 1
             return []
         self.counters["handled"] += 1
-        return handler(self, msg, now)
+        try:
+            return handler(self, msg, now)
+        except (ValueError, TypeError, OverflowError):
+            # Hostile but well-formed payloads (NaN where an integer belongs, ...) must not
+            # take the vehicle down; PX4 would reject them too.
+            self.counters["bad_payload"] += 1
+            if hasattr(msg, "command"):
+                return [self._ack(msg, msg.command, M.MAV_RESULT_FAILED)]
+            return []
 
     def _ack(self, msg: mavlink.MAVLink_message, command: int, result: int) -> mavlink.MAVLink_message:
         self.counters[f"ack_{result}"] += 1
@@ -360,7 +368,7 @@ class Vehicle:
         return [self._ack(msg, command, result), *extra]
 
     def _cmd_arm(self, p: tuple, now: float) -> tuple[int, list]:
-        force = int(round(p[1])) == FORCE_MAGIC
+        force = _int(p[1]) == FORCE_MAGIC
         if p[0] >= 0.5:
             if self.armed:
                 return ACCEPTED, []
@@ -384,10 +392,10 @@ class Vehicle:
         return ACCEPTED, []
 
     def _cmd_set_mode(self, p: tuple, now: float) -> tuple[int, list]:
-        base = int(p[0])
+        base = _int(p[0])
         if not base & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return UNSUPPORTED, []
-        main, sub = int(p[1]), int(p[2])
+        main, sub = _int(p[1]), _int(p[2])
         if main == Main.OFFBOARD:
             if not self.offboard_signal(now):
                 self._statustext(M.MAV_SEVERITY_CRITICAL, "Switching to Offboard is currently not possible")
@@ -431,19 +439,21 @@ class Vehicle:
         return ACCEPTED, []
 
     def _cmd_set_interval(self, p: tuple, now: float) -> tuple[int, list]:
-        msgid = int(p[0])
+        msgid = _int(p[0])
         if msgid not in streams.BUILDERS:
+            return DENIED, []
+        if not math.isfinite(p[1]):
             return DENIED, []
         self.schedule.set_interval(msgid, p[1], now)
         return ACCEPTED, []
 
     def _cmd_get_interval(self, p: tuple, now: float) -> tuple[int, list]:
-        msgid = int(p[0])
+        msgid = _int(p[0])
         interval = self.schedule.interval_us(msgid) if msgid in streams.BUILDERS else 0
         return ACCEPTED, [M.MAVLink_message_interval_message(msgid, interval)]
 
     def _cmd_request_message(self, p: tuple, now: float) -> tuple[int, list]:
-        builder = streams.BUILDERS.get(int(p[0]))
+        builder = streams.BUILDERS.get(_int(p[0]))
         if builder is None:
             return DENIED, []
         return ACCEPTED, [builder(self, now)]
@@ -452,7 +462,7 @@ class Vehicle:
         return ACCEPTED, [streams.autopilot_version(self, now)]
 
     def _cmd_reboot(self, p: tuple, now: float) -> tuple[int, list]:
-        if int(p[0]) != 1 or self.armed:
+        if _int(p[0]) != 1 or self.armed:
             return DENIED, []
         self.reboot_requested = True  # the swarm reboots us after the ACK has gone out
         return ACCEPTED, []
@@ -505,6 +515,11 @@ class Vehicle:
 
     def _on_heartbeat(self, msg: mavlink.MAVLink_message, now: float) -> list[mavlink.MAVLink_message]:
         return []
+
+
+def _int(value: float, default: int = 0) -> int:
+    """Command parameters arrive as floats and clients send NaN for "unused"."""
+    return int(round(value)) if math.isfinite(value) else default
 
 
 def _param_name(raw: bytes | str) -> str:

@@ -1,0 +1,96 @@
+"""The embedded default: ``dgf-mav fly MISSION`` with no URLs starts the mock swarm itself.
+
+It runs as a child process (``python -m mock_autopilot``), not in our event loop: on a 2-core
+machine the mock's 200 Hz physics and the controller each get a core, and the two still meet
+only over real UDP, exactly as with PX4 SITL. Ports are chosen free at random so a SITL
+instance on 14540+ (or a second flight) is never disturbed.
+"""
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import random
+import signal
+import socket
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from dgf_mav.errors import LinkError
+from dgf_mav.link.urls import Endpoint
+
+
+def _free_block(count: int, *, attempts: int = 50) -> int:
+    """A base port with ``2·count`` consecutive free UDP ports (ours, then the mock's)."""
+    rng = random.Random()
+    for _ in range(attempts):
+        base = rng.randrange(20000, 60000 - 2 * count)
+        socks = []
+        try:
+            for port in range(base, base + 2 * count):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", port))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise LinkError(f"no block of {2 * count} free UDP ports for the embedded mock swarm")
+
+
+@dataclass
+class EmbeddedSwarm:
+    mission_path: Path
+    count: int
+    time_scale: float = 1.0
+    loss: float = 0.0
+    delay_ms: float = 0.0
+    signing_key: str | None = None
+    extra_args: tuple[str, ...] = ()
+    process: asyncio.subprocess.Process | None = None
+    base_port: int = 0
+
+    @property
+    def endpoints(self) -> list[Endpoint]:
+        return [Endpoint("udpin", "127.0.0.1", self.base_port + i) for i in range(self.count)]
+
+    async def __aenter__(self) -> "EmbeddedSwarm":
+        self.base_port = _free_block(self.count)
+        args = [sys.executable, "-m", "mock_autopilot", "--count", str(self.count), "--spawn", str(self.mission_path),
+                "--base-port", str(self.base_port), "--local-port-base", str(self.base_port + self.count),
+                "--time-scale", repr(self.time_scale)]
+        if self.loss:
+            args += ["--loss", repr(self.loss)]
+        if self.delay_ms:
+            args += ["--delay", repr(self.delay_ms)]
+        if self.signing_key:
+            args += ["--signing-key", self.signing_key]
+        args += list(self.extra_args)
+        self.process = await asyncio.create_subprocess_exec(
+            *args, stdin=asyncio.subprocess.DEVNULL, stdout=asyncio.subprocess.DEVNULL,
+            stderr=asyncio.subprocess.PIPE, start_new_session=True)  # our Ctrl-C must not kill it first
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.stop()
+
+    def failed(self) -> str | None:
+        """The mock's error line if it exited (bad arguments, ports taken)."""
+        if self.process is None or self.process.returncode is None:
+            return None
+        return f"embedded mock swarm exited with code {self.process.returncode}"
+
+    async def stop(self) -> None:
+        proc = self.process
+        if proc is None or proc.returncode is not None:
+            return
+        with contextlib.suppress(ProcessLookupError):
+            proc.send_signal(signal.SIGTERM)
+        try:
+            await asyncio.wait_for(proc.wait(), 5.0)
+        except asyncio.TimeoutError:
+            with contextlib.suppress(ProcessLookupError):
+                proc.kill()
+            await proc.wait()

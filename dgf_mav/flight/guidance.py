@@ -1,0 +1,56 @@
+"""From predicted states to setpoints: the one place that turns control laws into velocities.
+
+The vehicle takes velocity setpoints with acceleration feed-forward, so DGF's acceleration
+``u`` becomes ``v_sp = v_pred + u·dt`` (the *predicted measured* velocity plus one period of
+``u``; integrating our own commanded velocity instead fails, ALGORITHM.md) and ``u`` itself is
+the feed-forward. Limits: ``‖u‖ ≤ max_accel``, ``‖v_sp‖ ≤ max_speed`` horizontally; altitude
+is a P-loop on the predicted height, bounded in both directions and by the safety envelope.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def clamp_norm(v: np.ndarray, limit: float) -> np.ndarray:
+    norm = np.linalg.norm(v, axis=1, keepdims=True)
+    return np.where(norm > limit, v * (limit / np.maximum(norm, 1e-12)), v)
+
+
+@dataclass(frozen=True)
+class Limits:
+    dt: float
+    max_speed: float
+    max_accel: float
+    altitude: float  # m above the mission origin
+    min_altitude: float
+    max_altitude: float
+    kp_alt: float = 1.0
+    climb_speed: float = 2.0
+    descent_speed: float = 1.5
+    kp_hold: float = 0.5
+    hold_speed: float = 1.0
+
+
+class Guidance:
+    def __init__(self, limits: Limits) -> None:
+        self.lim = limits
+
+    def vertical(self, alt_pred: np.ndarray, target: float | None = None) -> np.ndarray:
+        """NED vz (positive down) holding ``target`` altitude, bounded."""
+        lim = self.lim
+        target = lim.altitude if target is None else target
+        target = min(max(target, lim.min_altitude), lim.max_altitude)
+        climb = lim.kp_alt * (target - alt_pred)
+        return -np.clip(climb, -lim.descent_speed, lim.climb_speed)
+
+    def hold_xy(self, q_pred: np.ndarray, anchor: np.ndarray) -> np.ndarray:
+        """Gentle horizontal position hold (climb-out: GPS wander must not drift vehicles into each other)."""
+        return clamp_norm(self.lim.kp_hold * (anchor - q_pred), self.lim.hold_speed)
+
+    def from_accel(self, v_pred: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Horizontal ``(v_sp, a_ff)`` from the core's accelerations."""
+        lim = self.lim
+        a = clamp_norm(np.asarray(u, dtype=float), lim.max_accel)
+        return clamp_norm(v_pred + a * lim.dt, lim.max_speed), a

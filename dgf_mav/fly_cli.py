@@ -1,0 +1,218 @@
+"""``dgf-mav fly``: argument parsing and wiring for :class:`dgf_mav.ground.Flight`.
+
+Where the vehicles come from, first match wins: ``--connect`` URLs, the mission's
+``vehicles:`` list, else the embedded mock swarm (a child process on free ports). Signals:
+the first SIGINT/SIGTERM is a safe stop (Hold, at rest, record written); a second SIGINT
+exits at once, closing the record best-effort. Exit codes are mapped by :mod:`dgf_mav.cli`.
+"""
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import importlib.util
+import signal
+import sys
+from pathlib import Path
+from typing import Any
+
+from dgf_mav.errors import InputError, LinkError
+from dgf_mav.ground import Flight, FlightOptions
+from dgf_mav.link.codec import SigningConfig
+from dgf_mav.link.urls import Endpoint, parse_urls
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def _fraction(text: str) -> float:
+    value = float(text)
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1), got {text}")
+    return value
+
+
+def add_fly_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "fly", help="fly a mission over MAVLink (PX4/ArduPilot, SITL, or the bundled mock)",
+        description="Fly a mission over MAVLink. With no --connect and no vehicles: in the mission, "
+        "the bundled mock swarm is started and flown over real UDP.")
+    p.add_argument("mission", help="mission YAML file")
+    p.add_argument("--connect", action="append", metavar="URL", default=[],
+                   help="vehicle link(s): udpin://0.0.0.0:14540-14547, udp://:14540, udpout://HOST:PORT, "
+                   "tcp://HOST:PORT; may repeat; one endpoint per vehicle")
+    p.add_argument("--sitl", action="store_true",
+                   help="shortcut for PX4 SITL multi-vehicle: udpin://0.0.0.0:14540+i for i < N")
+    p.add_argument("--n", type=_positive_int, help="override swarm.count")
+    p.add_argument("--time-scale", type=_positive_float, default=1.0, metavar="K",
+                   help="mission seconds per wall second (the vehicles must run at the same K)")
+    p.add_argument("--mqtt", metavar="URL", help="publish state/events and take operator commands (mqtt://...)")
+    p.add_argument("--out", type=Path, help="record directory (default runs/<mission>-<UTC time>/)")
+    p.add_argument("--signing-key", metavar="HEX", help="MAVLink 2 signing key, 64 hex digits")
+    p.add_argument("--land", action="store_true", help="land and disarm after the mission")
+    p.add_argument("--ready-timeout", type=_positive_float, default=30.0, metavar="S",
+                   help="seconds to wait for every vehicle to be ready (default 30)")
+    p.add_argument("--sysid", type=int, default=255, help="our MAVLink system id (default 255)")
+    p.add_argument("--telemetry-hz", type=_positive_float, default=50.0,
+                   help="LOCAL_POSITION_NED rate to request (default 50)")
+    p.add_argument("--predictor", choices=("model", "cv", "none"), default="model", help=argparse.SUPPRESS)
+    p.add_argument("--no-predict", action="store_true", help=argparse.SUPPRESS)  # debug: show the failure
+    mock = p.add_argument_group("embedded mock swarm (only without --connect)")
+    mock.add_argument("--mock-loss", type=_fraction, default=0.0, metavar="P", help="datagram loss, both ways")
+    mock.add_argument("--mock-delay", type=float, default=0.0, metavar="MS", help="added delay, each way")
+    p.add_argument("--quiet", action="store_true", help="only warnings, errors and the final summary")
+    p.add_argument("--debug", action="store_true", help="show tracebacks and every game event")
+    p.set_defaults(func=run_fly)
+
+
+def resolve_endpoints(args: argparse.Namespace, mission: Any, count: int) -> list[Endpoint] | None:
+    """The vehicles' endpoints, or ``None`` for the embedded mock swarm."""
+    if args.connect:
+        endpoints = parse_urls(args.connect)
+    elif args.sitl:
+        endpoints = [Endpoint("udpin", "0.0.0.0", 14540 + i) for i in range(count)]
+    elif mission.vehicles:
+        endpoints = parse_urls(list(mission.vehicles))
+    else:
+        return None
+    if args.n is not None and len(endpoints) != args.n:
+        raise InputError(f"--n {args.n} but {len(endpoints)} vehicle endpoint(s) given")
+    return endpoints
+
+
+def run_fly(args: argparse.Namespace) -> int:
+    from dgf_mav.mission import load_mission
+
+    mission = load_mission(args.mission)
+    if args.n is not None:
+        mission = mission.with_overrides(**{"swarm.count": args.n})
+    try:
+        signing = SigningConfig.from_hex(args.signing_key)
+    except ValueError as err:
+        raise InputError(f"--signing-key: {err}") from None
+    if not 1 <= args.sysid <= 255:
+        raise InputError(f"--sysid must be 1-255, got {args.sysid}")
+    if args.mock_delay < 0:
+        raise InputError("--mock-delay must not be negative")
+    mqtt_cls = _mqtt_bridge_class() if args.mqtt else None
+    if mqtt_cls is not None:
+        try:  # validate the URL before anything flies
+            mqtt_cls(args.mqtt, mission.name)
+        except ValueError as err:
+            raise InputError(f"--mqtt: {err}") from None
+    endpoints = resolve_endpoints(args, mission, mission.swarm.count)
+    from dgf_mav.cli import default_out_dir
+
+    out = args.out or default_out_dir(mission.name)
+    options = FlightOptions(
+        time_scale=args.time_scale, predictor="none" if args.no_predict else args.predictor, sysid=args.sysid,
+        signing=signing, ready_timeout_s=args.ready_timeout, land=args.land, position_hz=args.telemetry_hz)
+    metrics = asyncio.run(_fly(args, mission, endpoints, options, out, mqtt_cls))
+    from dgf_mav.console import summary_lines
+
+    for line in summary_lines(metrics):
+        print(line)
+    if metrics.get("excluded"):
+        listed = ", ".join(f"{e['uav']} ({e['reason']})" for e in metrics["excluded"])
+        print(f"  excluded: {listed}")
+    if metrics.get("aborted"):
+        print(f"  aborted: {metrics['aborted']}")
+    print(f"  record: {out}/")
+    if metrics.get("error"):
+        raise LinkError(metrics["error"])
+    return 0 if metrics.get("success") else 1
+
+
+def _mqtt_bridge_class() -> Any:
+    if importlib.util.find_spec("dgf_mav.mqtt") is None:
+        raise InputError("--mqtt: MQTT support (dgf_mav.mqtt) is not installed")
+    module = importlib.import_module("dgf_mav.mqtt")
+    return getattr(module, "MqttBridge")
+
+
+class _BridgeObserver:
+    """Adapts the flight's observer hooks to the bridge's publish calls."""
+
+    def __init__(self, bridge: Any) -> None:
+        self.bridge = bridge
+
+    def on_state(self, snapshot: dict[str, Any]) -> None:
+        self.bridge.publish_state(snapshot)
+
+    def on_event(self, event: dict[str, Any]) -> None:
+        self.bridge.publish_event(event)
+
+
+async def _fly(args: argparse.Namespace, mission: Any, endpoints: list[Endpoint] | None, options: FlightOptions,
+               out: Path, mqtt_cls: Any) -> dict[str, Any]:
+    from dgf_mav.flight.embedded import EmbeddedSwarm
+    from dgf_mav.flight.status import StatusView
+
+    status = StatusView(quiet=args.quiet)
+    async with contextlib.AsyncExitStack() as stack:
+        if endpoints is None:
+            swarm = await stack.enter_async_context(EmbeddedSwarm(
+                Path(args.mission), mission.swarm.count, time_scale=args.time_scale, loss=args.mock_loss,
+                delay_ms=args.mock_delay, signing_key=args.signing_key))
+            endpoints = swarm.endpoints
+            status.log(f"embedded mock swarm: {len(endpoints)} vehicles on udp 127.0.0.1:{swarm.base_port}+i, "
+                       f"time scale {args.time_scale:g}")
+        bridge = None
+        if mqtt_cls is not None:
+            bridge = await stack.enter_async_context(mqtt_cls(args.mqtt, mission.name))
+        flight = Flight(mission, endpoints, options=options, out_dir=out, status=status,
+                        observer=_BridgeObserver(bridge) if bridge is not None else None)
+        stack.callback(status.close)
+        if bridge is not None:
+            pump = asyncio.create_task(_pump_commands(bridge, flight))
+            stack.callback(pump.cancel)
+        return await _run_with_signals(flight, status)
+    raise AssertionError("unreachable")
+
+
+async def _pump_commands(bridge: Any, flight: Flight) -> None:
+    async for cmd in bridge.commands():
+        flight.command(cmd)
+
+
+async def _run_with_signals(flight: Flight, status: Any) -> dict[str, Any]:
+    loop = asyncio.get_running_loop()
+    task = asyncio.current_task()
+    presses = 0
+
+    def on_signal(sig: signal.Signals) -> None:
+        nonlocal presses
+        presses += 1
+        if presses == 1:
+            status.log(f"{sig.name}: safe stop (Hold), press Ctrl-C again to exit at once", warning=True)
+            flight.abort(sig.name)
+        elif task is not None:
+            task.cancel()
+
+    installed = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            loop.add_signal_handler(sig, on_signal, sig)
+            installed.append(sig)
+    try:
+        return await flight.run()
+    except asyncio.CancelledError:
+        print("dgf-mav: interrupted: exiting without safe stop", file=sys.stderr)
+        return flight.result or {"success": False, "aborted": "interrupted", "n": flight.n}
+    finally:
+        for sig in installed:
+            loop.remove_signal_handler(sig)

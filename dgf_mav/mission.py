@@ -104,7 +104,7 @@ class Game(_Model):
     queue_radius: Positive = 10.0  # members within this of the hole play the passage game
     aim_beyond: NonNegative = 2.0  # S3 aim point beyond the hole centre, along the normal
     exit_clearance: NonNegative = 6.0  # a passing UAV keeps S3 until this far past the wall
-    handover: Finite = 3.0  # the next UAV may start passing once the passer is this far past the
+    handover: Finite = 0.0  # the next UAV may start passing once the passer is this far past the
     # wall; negative values let it start while the passer is still that far before the wall
     wait_attraction: Annotated[Finite, Field(ge=0, le=1)] = 0.0  # S4 keeps this much target pull
     pass_gain: Positive = 1.0  # S3 target-attraction gain multiplier

@@ -50,7 +50,7 @@ class GameParams:
     queue_radius: float = 10.0
     aim_beyond: float = 2.0
     exit_clearance: float = 6.0
-    handover: float = 3.0  # next passage is granted once the passer is this far past the wall
+    handover: float = 0.0  # next passage is granted once the passer is this far past the wall
                            # (negative: that far before it, so passages overlap)
     wait_attraction: float = 0.0  # S4 target attraction, 0 = the paper's (damping only)
     pass_gain: float = 1.0  # multiplies cqγ for the passing UAV (S3)
@@ -92,6 +92,8 @@ class Controller:
         self.decided = np.zeros(walls, dtype=bool)
         self.queue_open = np.zeros(holes, dtype=bool)
         self.passer = np.full(holes, -1, dtype=np.intp)
+        self.grant_seq = np.zeros(n, dtype=np.int64)  # order of S3 grants, for passer priority
+        self._grants = 0
         self._prev_s: np.ndarray | None = None
         self._prev_q = np.zeros((n, 2))
         self._centroids = np.array([scene.targets[list(w.holes)].mean(axis=0) for w in scene.walls])
@@ -276,6 +278,8 @@ class Controller:
                 continue
             self.pass_hole[cand] = h
             self.passer[h] = cand
+            self._grants += 1
+            self.grant_seq[cand] = self._grants
             events.append({"t": t, "kind": "grant", "uav": int(cand), "hole": hole.name, "queued": queued})
 
     # -- states and forces ----------------------------------------------------------------
@@ -325,11 +329,12 @@ class Controller:
         passing = self.pass_hole >= 0
         full = (groups[i] == groups[j]) & active[i] & active[j] & ~passing[i] & ~passing[j]
         pair = np.where(full[:, None], grad + cons, rep)
-        # Asymmetric S3: a passing UAV ignores the others, they still feel its repulsion. Two
-        # passers (one clearing the exit, one entering) repel each other so that the next
-        # passage can start before the previous one is out.
-        recv_i = active[i] & (~passing[i] | passing[j])
-        recv_j = active[j] & (~passing[j] | passing[i])
+        # Asymmetric S3: a passing UAV ignores the others, they still feel its repulsion. Among
+        # passers (one clearing the exit, the next entering) the later grant yields to the
+        # earlier one, never the reverse: symmetric repulsion between them blocks the hole.
+        seq = self.grant_seq
+        recv_i = active[i] & (~passing[i] | (passing[j] & (seq[j] < seq[i])))
+        recv_j = active[j] & (~passing[j] | (passing[i] & (seq[i] < seq[j])))
         idx = np.concatenate([i, j])
         vec = np.concatenate([pair * recv_i[:, None], -pair * recv_j[:, None]])
         return accumulate(self.n, idx, vec)

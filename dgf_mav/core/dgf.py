@@ -97,6 +97,10 @@ class Controller:
         self._prev_s: np.ndarray | None = None
         self._prev_q = np.zeros((n, 2))
         self._centroids = np.array([scene.targets[list(w.holes)].mean(axis=0) for w in scene.walls])
+        self._gain_by_state = np.ones(5)
+        self._gain_by_state[MotionState.S3] = game.pass_gain
+        self._gain_by_state[MotionState.S4] = game.wait_attraction
+        self._hole_wall = np.array([h.wall for h in scene.holes], dtype=np.int16)
         self._first_of_wall = np.array([scene.walls[h.wall].holes[0] == i for i, h in enumerate(scene.holes)])
         self._aim = np.array([h.center + scene.walls[h.wall].normal * game.aim_beyond for h in scene.holes])
         self._clear_aim = np.array(
@@ -122,16 +126,17 @@ class Controller:
         if self.algo == "dgf":
             self._first_level(q, s, active, t, events)
             self._second_level(q, s, active, t, events)
-        self._update_states(q, s, active)
-        u_a = self._alpha(q, p, active)
+        heading = self._target_hole()
+        self._update_states(q, active, heading)
+        u_a = self._alpha(q, p, active, heading)
         u_b = self.scene.beta_terms(q, p, self.params, s)
-        u_g = self._gamma(q, p, s)
+        u_g = self._gamma(q, p, heading)
         u = u_a + u_b + u_g
         u[~active] = 0.0
         self._prev_s = s
         self._prev_q = q.copy()
         return StepOutput(
-            u=u, state=self.state.copy(), hole=self._report_hole(), through=self.through.copy(),
+            u=u, state=self.state.copy(), hole=heading, through=self.through.copy(),
             u_alpha=row_norm(u_a), u_beta=row_norm(u_b),
             u_gamma=row_norm(u_g), events=events,
         )
@@ -283,9 +288,8 @@ class Controller:
             events.append({"t": t, "kind": "grant", "uav": int(cand), "hole": hole.name, "queued": queued})
 
     # -- states and forces ----------------------------------------------------------------
-    def _update_states(self, q: np.ndarray, s: np.ndarray, active: np.ndarray) -> None:
+    def _update_states(self, q: np.ndarray, active: np.ndarray, hole: np.ndarray) -> None:
         state = np.zeros(self.n, dtype=np.int8)
-        hole = self._target_hole()
         assigned = hole >= 0
         first = np.zeros(self.n, dtype=bool)
         first[assigned] = self._first_of_wall[hole[assigned]]
@@ -312,20 +316,17 @@ class Controller:
         hole[done] = self.last_hole[done]
         return hole
 
-    def _report_hole(self) -> np.ndarray:
-        return self._target_hole()
-
-    def _groups(self) -> np.ndarray:
+    def _groups(self, heading: np.ndarray) -> np.ndarray:
         if self.algo == "flocking":
             return np.zeros(self.n, dtype=np.int64)
-        return self.stage.astype(np.int64) * (len(self.scene.holes) + 1) + self._target_hole() + 1
+        return self.stage.astype(np.int64) * (len(self.scene.holes) + 1) + heading + 1
 
-    def _alpha(self, q: np.ndarray, p: np.ndarray, active: np.ndarray) -> np.ndarray:
+    def _alpha(self, q: np.ndarray, p: np.ndarray, active: np.ndarray, heading: np.ndarray) -> np.ndarray:
         i, j = neighbour_pairs(q, self.params.r)
         if i.size == 0:
             return np.zeros((self.n, 2))
         grad, rep, cons = alpha_pair_terms(q, p, i, j, self.params)
-        groups = self._groups()
+        groups = self._groups(heading)
         passing = self.pass_hole >= 0
         full = (groups[i] == groups[j]) & active[i] & active[j] & ~passing[i] & ~passing[j]
         pair = np.where(full[:, None], grad + cons, rep)
@@ -339,28 +340,21 @@ class Controller:
         vec = np.concatenate([pair * recv_i[:, None], -pair * recv_j[:, None]])
         return accumulate(self.n, idx, vec)
 
-    def _gamma(self, q: np.ndarray, p: np.ndarray, s: np.ndarray) -> np.ndarray:
+    def _gamma(self, q: np.ndarray, p: np.ndarray, hole: np.ndarray) -> np.ndarray:
+        """uγ with a per-UAV target and attraction gain (S4: ``wait_attraction``, S3: ``pass_gain``)."""
         walls = len(self.scene.walls)
-        target = np.empty((self.n, 2))
-        stage = np.minimum(self.stage, walls - 1)
-        target[:] = self._centroids[stage]
-        hole = self._target_hole()
-        if self.algo == "dgf":
-            has = hole >= 0
-            target[has] = self.scene.targets[hole[has]]
-            passing = np.flatnonzero(self.pass_hole >= 0)
-            if passing.size:
-                ph = self.pass_hole[passing]
-                crossed = self.stage[passing] > np.array([self.scene.holes[h].wall for h in ph])
-                target[passing] = np.where(crossed[:, None], self._clear_aim[ph], self._aim[ph])
-        u = u_gamma(q, p, target, self.params)
-        if self.algo == "dgf":
-            wait = self.state == MotionState.S4
-            if wait.any():
-                pull = u[wait] + self.params.c_gamma_damping * p[wait]
-                u[wait] = self.game.wait_attraction * pull - self.params.c_gamma_damping * p[wait]
-            passing = self.state == MotionState.S3
-            if passing.any() and self.game.pass_gain != 1.0:
-                pull = u[passing] + self.params.c_gamma_damping * p[passing]
-                u[passing] = self.game.pass_gain * pull - self.params.c_gamma_damping * p[passing]
-        return u
+        target = self._centroids[np.minimum(self.stage, walls - 1)]
+        params = self.params
+        if self.algo != "dgf":
+            return u_gamma(q, p, target, params)
+        has = hole >= 0
+        target[has] = self.scene.targets[hole[has]]
+        passing = np.flatnonzero(self.pass_hole >= 0)
+        if passing.size:
+            ph = self.pass_hole[passing]
+            crossed = self.stage[passing] > self._hole_wall[ph]
+            target[passing] = np.where(crossed[:, None], self._clear_aim[ph], self._aim[ph])
+        gain = self._gain_by_state[self.state]
+        z = q - target
+        pull = z / np.sqrt(1.0 + np.einsum("ij,ij->i", z, z))[:, None]
+        return -(params.c_gamma * gain)[:, None] * pull - params.c_gamma_damping * p

@@ -481,7 +481,7 @@ class Flight:
             sessions = self.sessions
             for i in send:
                 sessions[i].send_setpoint(vl[i], al[i])
-        self.predictor.commanded(t_eff, v_sp)
+        self.predictor.commanded(t_eff, v_sp, a_ff)
         ages = now - snap.sample_t[active & fresh]
         self.stats.ages(ages)
         self._publish(now, ned, snap.vel, fresh)

@@ -14,6 +14,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from dgf_mav.mission import Mission
+from dgf_mav.core.obstacles import IN_HOLE_DEPTH
 from dgf_mav.scenario import scene_for
 
 WARMUP_S = 10.0  # spawn spacing (2.5 m) is below the lattice spacing; judge after the swarm forms
@@ -68,13 +69,14 @@ class MetricsAccumulator:
         self.steps += 1
         self.t = t
         s = self.scene.signed_distance(q)
-        if self._prev_s is not None:
+        if self._prev_s is not None and ((self._prev_s < 0) != (s < 0)).any():
             self._crossings(t, q, s)
         self._separation(t, q)
         self._wall_contact(q, s)
-        occ = self.scene.in_hole(q, s)
-        if (occ >= 0).any():
-            self.max_occupancy = max(self.max_occupancy, int(np.bincount(occ[occ >= 0]).max()))
+        if (np.abs(s) < IN_HOLE_DEPTH).any():
+            occ = self.scene.in_hole(q, s)
+            if (occ >= 0).any():
+                self.max_occupancy = max(self.max_occupancy, int(np.bincount(occ[occ >= 0]).max()))
         self._prev_s = s
         self._prev_q = q.copy()
         self._last_q = q

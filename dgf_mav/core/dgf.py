@@ -144,7 +144,7 @@ class Controller:
     # -- crossings ------------------------------------------------------------------------
     def _update_crossings(self, q: np.ndarray, s: np.ndarray, t: float, events: list[dict]) -> None:
         prev = self._prev_s
-        if prev is None:
+        if prev is None or not ((prev < 0) != (s < 0)).any():
             return
         scene = self.scene
         walls = len(scene.walls)

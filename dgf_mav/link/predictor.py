@@ -27,8 +27,8 @@ import numpy as np
 class Predictor(Protocol):
     name: str
 
-    def commanded(self, t_effect: float, v_sp: np.ndarray) -> None:
-        """The setpoints just sent, taking effect at ``t_effect`` on the vehicles."""
+    def commanded(self, t_effect: float, v_sp: np.ndarray, a_ff: np.ndarray | None = None) -> None:
+        """The setpoints just sent (velocity, acceleration feed-forward), in effect from ``t_effect``."""
 
     def predict(self, q: np.ndarray, v: np.ndarray, t_sample: np.ndarray, t_target: float) -> tuple[np.ndarray, np.ndarray]:
         """States at ``t_target`` from samples taken at ``t_sample`` (per vehicle)."""
@@ -43,7 +43,7 @@ def _horizon(t_sample: np.ndarray, t_target: float, max_horizon: float) -> np.nd
 class NoPredictor:
     name = "none"
 
-    def commanded(self, t_effect: float, v_sp: np.ndarray) -> None:
+    def commanded(self, t_effect: float, v_sp: np.ndarray, a_ff: np.ndarray | None = None) -> None:
         pass
 
     def predict(self, q, v, t_sample, t_target):
@@ -56,7 +56,7 @@ class ConstantVelocityPredictor:
     def __init__(self, max_horizon: float = 0.5) -> None:
         self.max_horizon = max_horizon
 
-    def commanded(self, t_effect: float, v_sp: np.ndarray) -> None:
+    def commanded(self, t_effect: float, v_sp: np.ndarray, a_ff: np.ndarray | None = None) -> None:
         pass
 
     def predict(self, q, v, t_sample, t_target):
@@ -66,7 +66,8 @@ class ConstantVelocityPredictor:
 
 
 class VelocityLagPredictor:
-    """First-order velocity tracking of the commanded setpoint history, τ and a_max limited."""
+    """The vehicle's velocity loop, replayed over the horizon: ``v' = (v_sp − v)/τ + a_ff``,
+    horizontally limited to ``a_max`` (PX4's MPC_ACC_HOR_MAX), with the setpoints we sent."""
 
     name = "velocity_lag"
 
@@ -81,17 +82,20 @@ class VelocityLagPredictor:
         self._v: np.ndarray | None = None
         self._count = 0
 
-    def commanded(self, t_effect: float, v_sp: np.ndarray) -> None:
+    def commanded(self, t_effect: float, v_sp: np.ndarray, a_ff: np.ndarray | None = None) -> None:
         v_sp = np.asarray(v_sp, dtype=float)
         if self._v is None or self._v.shape[1:] != v_sp.shape:
             self._v = np.zeros((self.size,) + v_sp.shape)
+            self._a = np.zeros((self.size,) + v_sp.shape)
             self._t = np.full(self.size, math.inf)
             self._count = 0
         # Kept sorted by time: a ring would need a roll per lookup; 64 rows shift cheaply.
         self._t = np.roll(self._t, -1)
         self._v = np.roll(self._v, -1, axis=0)
+        self._a = np.roll(self._a, -1, axis=0)
         self._t[-1] = t_effect
         self._v[-1] = v_sp
+        self._a[-1] = 0.0 if a_ff is None else a_ff
         self._count = min(self._count + 1, self.size)
 
     def predict(self, q, v, t_sample, t_target):
@@ -105,6 +109,7 @@ class VelocityLagPredictor:
         dt = h / m  # (N,) per-vehicle substep
         times = self._t[-self._count:]
         vals = self._v[-self._count:]
+        accs = self._a[-self._count:]
         t0 = t_target - h
         rows = np.arange(n)
         decay = 1.0 - np.exp(-dt / self.tau)
@@ -112,13 +117,16 @@ class VelocityLagPredictor:
             mid = t0 + (k + 0.5) * dt
             idx = np.searchsorted(times, mid, side="right") - 1
             known = idx >= 0
-            v_sp = np.where(known[:, None], vals[np.maximum(idx, 0), rows], v)
-            dv = (v_sp - v) * decay[:, None]
+            j = np.maximum(idx, 0)
+            v_sp = np.where(known[:, None], vals[j, rows], v)
+            a_ff = np.where(known[:, None], accs[j, rows], 0.0)
+            dv = (v_sp - v) * decay[:, None] + a_ff * dt[:, None]
             if self.a_max is not None:
-                norm = np.linalg.norm(dv, axis=1)
+                hor = dv[:, :2]
+                norm = np.linalg.norm(hor, axis=1)
                 limit = self.a_max * dt
                 scale = np.where(norm > limit, limit / np.maximum(norm, 1e-12), 1.0)
-                dv *= scale[:, None]
+                dv[:, :2] = hor * scale[:, None]
             v_next = v + dv
             q += 0.5 * (v + v_next) * dt[:, None]
             v = v_next

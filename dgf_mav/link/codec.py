@@ -170,12 +170,19 @@ class MavCodec:
                 stats.filtered += 1
                 i += length
                 continue
+            # pymavlink records a stream's signing timestamp *before* checking the signature,
+            # so one forged frame with a future timestamp would lock the real sender out
+            # (its next frames look like replays). Restore the record when a frame fails.
+            stamps = self._mav.signing.stream_timestamps if self.signing.enabled else None
+            saved = dict(stamps) if stamps is not None else None
             try:
                 msg = self._mav.decode(bytearray(data[i : i + length]))
             except mavlink.MAVError as err:
                 text = str(err)
                 reason = "signature" if "signature" in text else "crc" if "CRC" in text else "malformed"
                 stats.dropped[reason] += 1
+                if saved is not None:
+                    self._mav.signing.stream_timestamps = saved
                 i += 1  # resynchronise: the real frame may start inside this one
                 continue
             except Exception:  # pymavlink raises assorted errors on hostile payloads

@@ -282,7 +282,9 @@ class Vehicle:
         if mode == modes.LOITER:
             self._hold_xy()
             ph.axis_mode[i, 2] = AXIS_POSITION
-            ph.pos_sp[i, 2] = ph.pos[i, 2] if not self.landed else 0.0
+            vz = float(ph.vel[i, 2])
+            stop_z = ph.pos[i, 2] + vz * abs(vz) / (2 * 3.0)  # brake at ~MPC_ACC_DOWN_MAX
+            ph.pos_sp[i, 2] = min(stop_z, 0.0) if not self.landed else 0.0
             ph.vel_sp[i, 2] = 0.0
         elif mode == modes.LAND:
             self._hold_xy()

@@ -73,7 +73,8 @@ def add_fly_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-predict", action="store_true", help=argparse.SUPPRESS)  # debug: show the failure
     mock = p.add_argument_group("embedded mock swarm (only without --connect)")
     mock.add_argument("--mock-loss", type=_fraction, default=0.0, metavar="P", help="datagram loss, both ways")
-    mock.add_argument("--mock-delay", type=float, default=0.0, metavar="MS", help="added delay, each way")
+    mock.add_argument("--mock-delay", type=float, default=0.0, metavar="MS",
+                      help="added network delay each way, mission milliseconds (divided by --time-scale on the wire)")
     p.add_argument("--quiet", action="store_true", help="only warnings, errors and the final summary")
     p.add_argument("--debug", action="store_true", help="show tracebacks and every game event")
     p.set_defaults(func=run_fly)
@@ -167,7 +168,7 @@ async def _fly(args: argparse.Namespace, mission: Any, endpoints: list[Endpoint]
         if endpoints is None:
             swarm = await stack.enter_async_context(EmbeddedSwarm(
                 Path(args.mission), mission.swarm.count, time_scale=args.time_scale, loss=args.mock_loss,
-                delay_ms=args.mock_delay, signing_key=args.signing_key))
+                delay_ms=args.mock_delay / args.time_scale, signing_key=args.signing_key))
             endpoints = swarm.endpoints
             status.log(f"embedded mock swarm: {len(endpoints)} vehicles on udp 127.0.0.1:{swarm.base_port}+i, "
                        f"time scale {args.time_scale:g}")

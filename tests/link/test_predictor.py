@@ -56,3 +56,14 @@ def test_factory_and_identity() -> None:
     np.testing.assert_allclose(q, 1.0)
     with pytest.raises(ValueError):
         make_predictor("magic")
+
+
+def test_model_predictor_adds_the_acceleration_feed_forward() -> None:
+    pred = VelocityLagPredictor(tau=0.2, a_max=None, step=0.001)
+    # v_sp equal to the current velocity: only the feed-forward moves it (a = a_ff).
+    pred.commanded(0.0, np.array([[1.0, 0.0]]), np.array([[2.0, 0.0]]))
+    q, v = pred.predict(np.zeros((1, 2)), np.array([[1.0, 0.0]]), np.array([0.0]), 0.05)
+    # v' = (1 - v)/τ + 2 → v(t) = 1 + 2τ(1 - e^{-t/τ})
+    expected_v = 1.0 + 2 * 0.2 * (1 - np.exp(-0.05 / 0.2))
+    assert v[0, 0] == pytest.approx(expected_v, rel=1e-3)
+    assert q[0, 0] > 0.05  # faster than the 1 m/s it started with

@@ -127,7 +127,7 @@ class SwarmPhysics:
         spooling = (self.time - self.armed_at) < lim.spool_up_s
         wants_up = a[:, 2] < -0.05
         grounded = ~self.armed | (self.landed & (spooling | ~wants_up))
-        airborne_unpowered = ~self.armed & (pos[:, 2] < -0.01)
+        airborne_unpowered = ~self.armed & (pos[:, 2] < 0.0)
         a[grounded] = 0.0
         a[airborne_unpowered] = (0.0, 0.0, GRAVITY)  # disarmed in the air: it falls
         vel += a * dt

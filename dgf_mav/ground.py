@@ -279,7 +279,7 @@ class Flight:
         self._spawn(self._loop(), "control-loop")
         await self.clock.sleep(self.opt.offboard_warmup_s)
         await self._all(lambda s: self._enter_offboard(s), "entering OFFBOARD")
-        await self._all(lambda s: s.arm(True), "arming")
+        await self._all(lambda s: self._arm(s), "arming")
         self.in_flight[:] = True
         self._event("armed", n=self.n)
         takeoff = [s for s in self.sessions if s.dialect and s.dialect.needs_takeoff_command]
@@ -293,6 +293,11 @@ class Flight:
 
     async def _enter_offboard(self, s: VehicleSession) -> None:
         await s.set_mode(Mode.OFFBOARD)
+        self._mode_ack_heartbeats[s.index] = s.heartbeats
+
+    async def _arm(self, s: VehicleSession) -> None:
+        await s.arm(True)
+        # Heartbeats already on their way still say "disarmed": judge the mode only on later ones.
         self._mode_ack_heartbeats[s.index] = s.heartbeats
 
     async def _all(self, action: Callable[[VehicleSession], Awaitable[Any]], what: str,

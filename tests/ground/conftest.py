@@ -1,0 +1,50 @@
+"""Helpers for flights over real UDP on 127.0.0.1 against the mock autopilot.
+
+Everything waits on conditions with generous timeouts: the machine running these may be a
+noisy 2-core box, so no assertion is about speed.
+"""
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+MISSIONS = ROOT / "missions"
+SCALE = 4.0  # mission seconds per wall second: what two cores sustain for N=28 plus the mock
+
+
+def free_udp_base(count: int) -> int:
+    """A base port with 2·count consecutive free UDP ports on 127.0.0.1."""
+    from dgf_mav.flight.embedded import _free_block
+
+    return _free_block(count)
+
+
+def dgf_mav(*args: str, timeout: float = 240.0) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.run([sys.executable, "-m", "dgf_mav.cli", *args], capture_output=True, text=True,
+                          timeout=timeout, env=env, cwd=ROOT)
+
+
+def metrics(out: Path) -> dict:
+    return json.loads((out / "metrics.json").read_text())
+
+
+@pytest.fixture
+def mission_path():
+    return lambda name: str(MISSIONS / name)
+
+
+def udp_port_is_free(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.bind(("127.0.0.1", port))
+            return True
+        except OSError:
+            return False

@@ -255,6 +255,9 @@ class Flight:
                 with contextlib.suppress(asyncio.CancelledError, Exception):
                     await task
             self.result = self._finish(time.perf_counter() - started)
+            if self.observer is not None:
+                with contextlib.suppress(Exception):
+                    self.observer.on_event({"t": round(self._mission_t, 4), "kind": "end", "metrics": self.result})
         return self.result
 
     async def _open(self) -> None:

@@ -97,5 +97,6 @@ class Ticker:
             late -= lost * self.period
             if self.stats is not None:
                 self.stats.skipped += lost
+                self.stats.overruns += lost  # a lost period is an overrun too
         self._k += 1
         return late

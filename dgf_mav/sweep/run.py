@@ -75,7 +75,7 @@ def run_dask(jobs: list[tuple[Any, ...]], address: str, on_done: Done) -> None:
     if not address.startswith(("tcp://", "tls://", "inproc://", "ws://", "wss://")):
         raise InputError(f"--scheduler: expected tcp://HOST:PORT, got {address!r}")
     try:
-        client = Client(address, timeout="10s")
+        client = Client(address, timeout="5s")
     except (OSError, TimeoutError) as err:
         raise InputError(f"--scheduler {address}: cannot reach the Dask scheduler: {err}") from None
     with client:

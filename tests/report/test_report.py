@@ -1,0 +1,127 @@
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from dgf_mav.cli import main
+from dgf_mav.record import read_record
+from dgf_mav.report import FIGURES, write_report
+from dgf_mav.report.data import decimate, headline, make_view, nearest_distances
+from dgf_mav.report.figures import snapshot_rows
+from tests.report.conftest import synthetic_record
+
+# figsize (inches) x 110 dpi: a change here is a change users see
+SIZES = {"trajectories": (990, 825), "snapshots": (1320, 990), "speeds": (1100, 880), "controls": (1100, 880),
+         "distances": (1100, 880), "holes": (1210, 935)}
+
+
+def assert_real_png(path: Path, size: tuple[int, int]) -> None:
+    with Image.open(path) as img:
+        assert img.format == "PNG"
+        assert img.size == size
+        pixels = np.asarray(img.convert("RGB"))
+    packed = pixels.astype(np.uint32)
+    colours = np.unique((packed[..., 0] << 16) | (packed[..., 1] << 8) | packed[..., 2])
+    assert len(colours) > 50, f"{path.name} looks blank"
+    assert (pixels < 100).all(axis=2).mean() > 0.001, f"{path.name} has almost no dark ink (no lines or text)"
+
+
+def test_png_report_of_a_real_sim_record(sim_record: Path, tmp_path: Path) -> None:
+    paths = write_report(sim_record, out_dir=tmp_path)
+    assert [p.name for p in paths] == [f"{name}.png" for name in FIGURES]
+    for path in paths:
+        assert_real_png(path, SIZES[path.stem])
+
+
+def test_report_defaults_to_a_report_folder_inside_the_record(tmp_path: Path) -> None:
+    rec = synthetic_record(tmp_path / "rec")
+    paths = write_report(rec)
+    assert all(p.parent == rec / "report" and p.exists() for p in paths)
+
+
+@pytest.mark.parametrize("fmt", ["svg", "pdf"])
+def test_vector_formats_are_valid_files(tmp_path: Path, fmt: str) -> None:
+    rec = synthetic_record(tmp_path / "rec")
+    paths = write_report(rec, fmt=fmt, out_dir=tmp_path / "out")
+    assert len(paths) == len(FIGURES)
+    for path in paths:
+        data = path.read_bytes()
+        if fmt == "pdf":
+            assert data.startswith(b"%PDF-") and data.rstrip().endswith(b"%%EOF")
+        else:
+            root = ET.fromstring(data)
+            assert root.tag.endswith("svg")
+            assert len(list(root.iter())) > 100
+
+
+def test_partial_record_without_metrics_and_with_a_torn_row(tmp_path: Path) -> None:
+    rec = synthetic_record(tmp_path / "rec", close=False, torn=True)
+    record = read_record(rec)
+    assert record.partial and record.metrics is None
+    assert "PARTIAL" in headline(record)
+    for path in write_report(rec, out_dir=tmp_path / "out"):
+        assert_real_png(path, SIZES[path.stem])
+
+
+def test_hundreds_of_vehicles_and_a_long_record_are_decimated(tmp_path: Path) -> None:
+    rec = synthetic_record(tmp_path / "rec", n=300, rows=4000)
+    view = make_view(read_record(rec), max_points=800)
+    assert view.q.shape == (800, 300, 2)
+    assert view.t[0] == 0.0 and view.t[-1] == pytest.approx(3999 * 0.05)
+    paths = write_report(rec, out_dir=tmp_path / "out", max_points=800)
+    assert_real_png(paths[0], SIZES["trajectories"])
+
+
+def test_decimate_keeps_ends_and_never_exceeds_the_budget() -> None:
+    assert list(decimate(5, 10)) == [0, 1, 2, 3, 4]
+    idx = decimate(100_001, 1000)
+    assert idx[0] == 0 and idx[-1] == 100_000 and len(idx) <= 1000 and np.all(np.diff(idx) > 0)
+
+
+def test_nearest_distances_match_brute_force_and_skip_unknown_positions() -> None:
+    rng = np.random.default_rng(0)
+    q = rng.uniform(0, 50, (3, 40, 2))
+    q[1, 5] = np.nan
+    got = nearest_distances(q)
+    for k in range(3):
+        ok = np.isfinite(q[k]).all(axis=1)
+        pts = q[k][ok]
+        d = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+        np.fill_diagonal(d, np.inf)
+        assert np.allclose(got[k, ok], d.min(axis=1))
+    assert np.isnan(got[1, 5])
+
+
+def test_snapshots_are_taken_at_start_decision_mid_passage_and_end(sim_record: Path) -> None:
+    record = read_record(sim_record)
+    view = make_view(record)
+    rows = snapshot_rows(view)
+    decision = next(e["t"] for e in record.events if e["kind"] == "decision")
+    assert rows[0] == 0 and rows[-1] == len(view.t) - 1
+    assert abs(view.t[rows[1]] - decision) < 0.5
+    assert view.t[rows[1]] < view.t[rows[2]] < view.t[rows[3]]
+
+
+def test_cli_prints_the_written_paths(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    rec = synthetic_record(tmp_path / "rec")
+    assert main(["report", str(rec), "--format", "svg", "--out", str(tmp_path / "figs")]) == 0
+    printed = capsys.readouterr().out.split()
+    assert printed == [str(tmp_path / "figs" / f"{name}.svg") for name in FIGURES]
+    assert all(Path(p).is_file() for p in printed)
+
+
+def test_cli_rejects_a_directory_that_is_not_a_record(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["report", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "not a dgf-mav record" in err and "\n" not in err
+
+
+def test_cli_rejects_a_record_with_no_rows(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    rec = synthetic_record(tmp_path / "rec", rows=1)
+    (rec / "samples.bin").write_bytes(b"")
+    assert main(["report", str(rec)]) == 2
+    assert "no samples" in capsys.readouterr().err

@@ -134,7 +134,8 @@ class Flight:
         self.excluded = np.zeros(n, dtype=bool)  # out of the game: stale, failsafe, rebooted
         self.exclude_reason: list[str | None] = [None] * n
         self._reported_back = np.zeros(n, dtype=bool)
-        self._anchor = np.zeros((n, 2))
+        self._anchor = np.zeros((n, 2))  # climb-out: hold the spawn points
+        self._hold_at = np.zeros((n, 2))  # pause: hold where each vehicle was
         self._dgf_start: float | None = None
         self._paused_total = 0.0
         self._paused_since: float | None = None
@@ -180,6 +181,7 @@ class Flight:
     def pause(self) -> None:
         """Hold in place (zero velocity in OFFBOARD); the game's clock stops."""
         if not self.paused:
+            self._hold_at = self.table.snapshot().ned[:, :2].copy()
             self.paused = True
             self._paused_since = self.clock.now()
             self._event("pause")
@@ -466,14 +468,11 @@ class Flight:
         a_ff = np.zeros((self.n, 3))
         phase = self.phase
         if phase == "climb" or (phase == "dgf" and self.paused):
-            anchor = self._anchor if phase == "climb" else self._pause_anchor(ned)
+            anchor = self._anchor if phase == "climb" else self._hold_at
             v_sp[:, :2] = self.guidance.hold_xy(q_pred[:, :2], anchor)
             v_sp[:, 2] = self.guidance.vertical(alt_pred)
         elif phase == "dgf":
-            self._pause_anchor_q = None
             v_sp, a_ff = self._dgf_cycle(now, ned, snap.vel, q_pred, v_pred, alt_pred, active)
-        elif phase in ("hold",):
-            v_sp[:, 2] = 0.0
         v_sp[~active] = 0.0
         a_ff[~active] = 0.0
         late = (time.monotonic() - deadline_wall) * self.clock.scale
@@ -493,13 +492,6 @@ class Flight:
         ages = now - snap.sample_t[active & fresh]
         self.stats.ages(ages)
         self._publish(now, ned, snap.vel, fresh)
-
-    _pause_anchor_q: np.ndarray | None = None
-
-    def _pause_anchor(self, ned: np.ndarray) -> np.ndarray:
-        if self._pause_anchor_q is None:
-            self._pause_anchor_q = ned[:, :2].copy()
-        return self._pause_anchor_q
 
     def _dgf_cycle(self, now, ned, vel, q_pred, v_pred, alt_pred, active):
         t = now - self._dgf_start - self._paused_total
@@ -611,11 +603,8 @@ class Flight:
             d["passed"] = int(out.through.sum())
         d["excluded"] = int(self.excluded.sum())
         if self.stats.cycles:
-            recent = self.stats._cycle_ms[-200:]
-            ages = self.stats._ages[-1] if self.stats._ages else np.empty(0)
-            d["loop"] = {"rate_hz": 1.0 / self.mission.control.dt, "p99_ms": float(np.percentile(recent, 99)),
-                         "overruns": self.stats.overruns,
-                         "age_ms": float(np.median(ages)) if ages.size else None}
+            d["loop"] = {"rate_hz": 1.0 / self.mission.control.dt, "overruns": self.stats.overruns,
+                         **self.stats.recent()}
         return d
 
     def _status_update(self, status: dict[str, Any], *, force: bool) -> None:

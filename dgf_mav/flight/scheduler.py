@@ -44,6 +44,13 @@ class LoopStats:
             self._ages.append(a.astype(np.float32))
             self._ages_kept += a.size
 
+    def recent(self, cycles: int = 200) -> dict[str, float | None]:
+        """Live figures for the status line: p99 of the last cycles, median age of the last sample."""
+        tail = self._cycle_ms[-cycles:]
+        ages = self._ages[-1] if self._ages else np.empty(0)
+        return {"p99_ms": float(np.percentile(tail, 99)) if tail else None,
+                "age_ms": float(np.median(ages)) if ages.size else None}
+
     def summary(self) -> dict[str, float | int | None]:
         elapsed = max(time.monotonic() - self.started, 1e-9)
 

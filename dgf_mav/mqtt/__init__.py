@@ -14,18 +14,26 @@ Payloads are UTF-8 JSON objects (NaN/inf become null). Every state and event pay
 in ``events`` seq means events were dropped while the broker was unreachable, and a repeated
 seq is a QoS 1 redelivery (deduplicate on it). Everything else is the flight's own dict:
 
-state::
+state (the flight's snapshot, ``Flight._publish`` in :mod:`dgf_mav.ground`)::
 
-    {"mission": "two_holes", "seq": 17, "t": 12.35,
-     "vehicles": [{"id": 0, "q": [north, east], "p": [v_north, v_east], "alt": 10.0,
-                   "state": 3, "hole": "A", "passed": false}, ...], ...}
+    {"mission": "two_holes", "seq": 17, "t": 12.35, "phase": "dgf", "paused": false, "n": 8,
+     "holes": ["A", "B"],
+     "vehicles": [{"id": 0, "q": [north, east], "alt": 10.0, "p": [v_north, v_east],
+                   "state": 3, "hole": "A", "passed": false, "active": true}, ...]}
 
-events (``kind`` says which; ``t`` is mission time in seconds, null for bridge notices)::
+    q/p in the mission frame (m, m/s); state 0 flock, 1 S1, 2 S2, 3 S3 passing, 4 S4 waiting;
+    hole is the assigned hole's name or null; active is false for stale/excluded vehicles.
 
-    {"mission": ..., "seq": 5, "t": 31.2, "kind": "assign", "uav": 3, "hole": "A"}
-    kinds from the flight: start, assign, grant, pass, stale, failsafe, pause, resume, abort,
-    land, end (with "metrics": {...}); from the bridge: command (a command was received and
-    handed to the flight), bad_command (with "reason"), mqtt_reconnected (with "stats")
+events (``kind`` says which; ``t`` is mission time in seconds, null for bridge notices;
+flight events also carry ``flight_t``, the flight's own clock)::
+
+    {"mission": "two_holes", "seq": 5, "t": 31.2, "kind": "assign", "uav": 3, "hole": "A"}
+
+    game: decision, assign (uav, hole), queue_open, grant (uav, hole: S3 granted), cross
+    (uav, hole); flight: ready, armed, climb, start, dgf_end, hold, land, landed, end (with
+    "metrics": {...}); faults: stale, failsafe, vehicle_back, stall; operator: command,
+    command_rejected, pause, resume, abort, land_requested; bridge: bad_command (with
+    "reason"), mqtt_reconnected (with "stats", sent first after every reconnect).
 
 cmd accepts plain text ``pause`` or JSON ``{"cmd": "pause"}`` (case-insensitive). Anything
 else is dropped, counted in ``bridge.stats.bad_commands``, and announced as a ``bad_command``

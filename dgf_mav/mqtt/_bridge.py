@@ -382,12 +382,10 @@ class MqttBridge:
                 self.publish_event({"t": None, "kind": "bad_command", "reason": str(err)})
                 continue
             self.stats.commands += 1
-            try:
+            try:  # the flight announces what it did with it (its own "command" event)
                 self._commands.put_nowait(name)
             except asyncio.QueueFull:
                 self.stats.commands_dropped += 1
-                continue
-            self.publish_event({"t": None, "kind": "command", "cmd": name})
 
     async def _send(self, client: aiomqtt.Client) -> None:
         assert self._wake is not None and self._loop is not None

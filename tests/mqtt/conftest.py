@@ -18,6 +18,8 @@ from typing import Iterator
 import pytest
 
 MOSQUITTO = shutil.which("mosquitto") or ("/usr/sbin/mosquitto" if os.access("/usr/sbin/mosquitto", os.X_OK) else None)
+if os.environ.get("DGF_TEST_BROKER") == "amqtt":  # exercise the fallback on a machine that has mosquitto
+    MOSQUITTO = None
 MOSQUITTO_PASSWD = shutil.which("mosquitto_passwd") or (
     "/usr/bin/mosquitto_passwd" if os.access("/usr/bin/mosquitto_passwd", os.X_OK) else None)
 

@@ -170,7 +170,7 @@ class MetricsAccumulator:
                 in_target[sel] = np.linalg.norm(self._last_q[sel] - self.scene.targets[h], axis=1) <= radius
         passed = int(passed_ok.sum())
         all_through = passed == self.n
-        passage = float(np.nanmax(self.through_time)) if all_through and self.n else None
+        passage = round(float(np.nanmax(self.through_time)), 4) if all_through and self.n else None
         success = bool(
             all_through and in_target.all() and not self.collision_pairs and self.wall_crashes == 0
             and self.max_occupancy <= 1

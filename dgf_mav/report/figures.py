@@ -15,7 +15,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from dgf_mav.report.data import DELTA, STATE_NAMES, View, distances_from, headline, nearest_distances
-from dgf_mav.report.style import STATE_COLOURS, draw_mission, hole_colour, map_limits, vehicle_colours
+from dgf_mav.report.style import STATE_COLOURS, draw_mission, hole_colour, map_extent, map_limits, vehicle_colours
 
 DPI = 110
 
@@ -85,9 +85,11 @@ def snapshot_rows(view: View) -> list[int]:
 
 
 def snapshots(view: View, *, trail_s: float = 10.0) -> Figure:
-    fig = _figure((12.0, 9.0), view, "snapshots: positions coloured by motion state, trails of the last "
-                  f"{trail_s:g} s by sub-swarm")
-    axes = fig.subplots(2, 2)
+    lo, hi = map_extent(view)
+    tall = (hi[0] - lo[0]) > 1.3 * (hi[1] - lo[1])  # a tall map reads best as one row of four
+    fig = _figure((14.0, 6.5) if tall else (12.0, 9.0), view, "snapshots: positions coloured by motion "
+                  f"state, trails of the last {trail_s:g} s by sub-swarm")
+    axes = fig.subplots(1, 4) if tall else fig.subplots(2, 2)
     rows = snapshot_rows(view)
     colours = vehicle_colours(view.final_hole)
     for ax, row, letter in zip(axes.flat, rows, "abcd"):

@@ -48,15 +48,20 @@ def draw_mission(ax: Any, mission: Any, *, labels: bool = True) -> None:
             ax.annotate(f"target {name}", (e, n), xytext=(6, -3), textcoords="offset points", fontsize=7)
 
 
-def map_limits(ax: Any, view: Any, *, margin: float = 8.0) -> None:
-    """Frame the flown area and the targets, not the whole (often 200 m long) wall."""
+def map_extent(view: Any, *, margin: float = 8.0) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper [north, east] corners of the flown area, targets and holes."""
     q = view.q.reshape(-1, 2)
     q = q[np.isfinite(q).all(axis=1)]
     pts = [q] if len(q) else []
     pts.append(np.array(list(view.mission.targets.values()), float))
     pts.append(np.array([h.center for h in view.mission.holes], float))
     allp = np.vstack(pts)
-    lo, hi = allp.min(axis=0) - margin, allp.max(axis=0) + margin
+    return allp.min(axis=0) - margin, allp.max(axis=0) + margin
+
+
+def map_limits(ax: Any, view: Any, *, margin: float = 8.0) -> None:
+    """Frame the flown area and the targets, not the whole (often 200 m long) wall."""
+    lo, hi = map_extent(view, margin=margin)
     ax.set_xlim(lo[1], hi[1])
     ax.set_ylim(lo[0], hi[0])
     ax.set_aspect("equal", adjustable="box")

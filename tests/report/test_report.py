@@ -15,14 +15,15 @@ from dgf_mav.report.figures import snapshot_rows
 from tests.report.conftest import synthetic_record
 
 # figsize (inches) x 110 dpi: a change here is a change users see
-SIZES = {"trajectories": (990, 825), "snapshots": (1320, 990), "speeds": (1100, 880), "controls": (1100, 880),
+# Snapshots use one row of four panels when the map is tall (the paper's geometry), else 2×2.
+SIZES = {"trajectories": (990, 825), "snapshots": {(1320, 990), (1540, 715)}, "speeds": (1100, 880), "controls": (1100, 880),
          "distances": (1100, 880), "holes": (1210, 935)}
 
 
-def assert_real_png(path: Path, size: tuple[int, int]) -> None:
+def assert_real_png(path: Path, size: tuple[int, int] | set[tuple[int, int]]) -> None:
     with Image.open(path) as img:
         assert img.format == "PNG"
-        assert img.size == size
+        assert img.size in (size if isinstance(size, set) else {size})
         pixels = np.asarray(img.convert("RGB"))
     packed = pixels.astype(np.uint32)
     colours = np.unique((packed[..., 0] << 16) | (packed[..., 1] << 8) | packed[..., 2])

@@ -32,6 +32,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from dgf_mav.errors import LinkError
 from dgf_mav.flight.guidance import Guidance, Limits
+from dgf_mav.flight.safety import EnvelopeConfig, SafetyEnvelope, mission_fence
 from dgf_mav.flight.scheduler import LoopStats, Ticker
 from dgf_mav.flight.status import STATE_NAMES, StatusView
 from dgf_mav.link.clock import ScaledClock
@@ -121,6 +122,7 @@ class Flight:
                                         altitude=mission.swarm.altitude, min_altitude=s.min_altitude,
                                         max_altitude=s.max_altitude))
         self.metrics = MetricsAccumulator(mission, n)
+        self.envelope: SafetyEnvelope | None = None  # built at climb-out, from where the vehicles are
         self.period_wall = c.dt / options.time_scale
         self.stats = LoopStats(self.period_wall, options.time_scale)
         self.sessions: list[VehicleSession] = []
@@ -279,6 +281,8 @@ class Flight:
 
     async def _mission(self) -> None:
         await self._wait_ready()
+        for s in self.sessions:
+            s.freeze_origin()
         self.phase = "arming"
         self.streaming[:] = True
         self._spawn(self._loop(), "control-loop")
@@ -334,6 +338,7 @@ class Flight:
             for i, task in configured.items():
                 if not task.done():
                     waiting[i].append("message rates")
+            self._check_sysids()
             ready = sum(1 for w in waiting.values() if not w)
             self._status_update({"phase": "ready", "ready": ready, "n": self.n}, force=False)
             if ready == self.n:
@@ -342,6 +347,22 @@ class Flight:
             if time.monotonic() >= deadline:
                 raise LinkError(self._not_ready_message(waiting))
             await asyncio.sleep(0.05)
+
+    def _check_sysids(self) -> None:
+        """Two links answering with one system id are refused: their commands and telemetry
+        would be indistinguishable downstream (a router, a GCS, the tlog), and a copy-pasted
+        SYSID parameter is the usual cause, so the operator must fix it before anything flies."""
+        seen: dict[tuple[int, int], int] = {}
+        for s in self.sessions:
+            if s.target is None:
+                continue
+            other = seen.setdefault(s.target, s.index)
+            if other != s.index:
+                a, b = self.sessions[other], s
+                self._event("sysid_collision", sysid=s.target[0], compid=s.target[1], uavs=[a.index, b.index],
+                            urls=[str(a.endpoint), str(b.endpoint)])
+                raise LinkError(f"sysid collision: {a.endpoint} and {b.endpoint} both answer as MAVLink system "
+                                f"{s.target[0]} (component {s.target[1]}); give every vehicle its own MAV_SYS_ID")
 
     def _not_ready_message(self, waiting: dict[int, list[str]]) -> str:
         silent = [str(self.endpoints[i]) for i, w in waiting.items() if "heartbeat" in w and not self.sessions[i].has_position]
@@ -374,6 +395,7 @@ class Flight:
     async def _climb(self) -> None:
         snap = self.table.snapshot()
         self._anchor = snap.ned[:, :2].copy()
+        self.envelope = self._make_envelope(self._anchor)
         self.phase = "climb"
         self._event("climb", altitude=self.mission.swarm.altitude)
         deadline = self.clock.now() + self.opt.climb_timeout_s
@@ -387,6 +409,16 @@ class Flight:
                 self._event("climb_timeout", below=int((~ok).sum()))
                 return
             await asyncio.sleep(0.02)
+
+    def _make_envelope(self, start: np.ndarray) -> SafetyEnvelope:
+        m = self.mission
+        fence = mission_fence(m, extra_points=start if m.safety.geofence is None else None)
+        cfg = EnvelopeConfig(fence=fence, width=m.vehicle.width, min_altitude=m.safety.min_altitude,
+                             max_altitude=m.safety.max_altitude, max_speed=m.control.max_speed,
+                             max_accel=m.control.max_accel)
+        self._event("envelope", fence=[[round(float(x), 2) for x in p] for p in fence],
+                    min_altitude=cfg.min_altitude, max_altitude=cfg.max_altitude, horizon_s=cfg.horizon_s)
+        return SafetyEnvelope(cfg, self.n)
 
     async def _fly_dgf(self) -> None:
         if self._land_requested:
@@ -473,6 +505,13 @@ class Flight:
             v_sp[:, 2] = self.guidance.vertical(alt_pred)
         elif phase == "dgf":
             v_sp, a_ff = self._dgf_cycle(now, ned, snap.vel, q_pred, v_pred, alt_pred, active)
+        if self.envelope is not None and phase in ("climb", "dgf"):
+            env = self.envelope.apply(q_pred[:, :2], alt_pred, v_sp, a_ff, active & self.in_flight,
+                                      dgf=phase == "dgf")
+            v_sp, a_ff = env.v_sp, env.a_ff
+            for ev in env.events:
+                ev = dict(ev)
+                self._event(ev.pop("kind"), **ev)
         v_sp[~active] = 0.0
         a_ff[~active] = 0.0
         late = (time.monotonic() - deadline_wall) * self.clock.scale
@@ -632,7 +671,17 @@ class Flight:
                 "command_retries": sum(s.commands.retries for s in self.sessions),
                 "rtt_ms_median": _median_ms([s.rtt.one_way * 2 for s in self.sessions if s.rtt.measured]),
                 "origin_sources": sorted({s.origin_source for s in self.sessions if s.origin_source}),
-                "tlog_frames": self.tlog.frames if self.tlog else 0}
+                "tlog_frames": self.tlog.frames if self.tlog else 0,
+                "stray_acks": sum(s.commands.stray_acks for s in self.sessions),
+                "foreign_frames": sum(s.foreign_frames for s in self.sessions),
+                "foreign_vehicles": sorted({f"{s.index}:{src[0]}/{src[1]}" for s in self.sessions
+                                            for src in s.foreign_autopilots}),
+                "peer_moves": sum(getattr(s.channel, "peer_moves", 0) for s in self.sessions)}
+        rejected: dict[str, int] = {}
+        for s in self.sessions:
+            for k, v in s.rejected.items():
+                rejected[k] = rejected.get(k, 0) + v
+        link["rejected"] = dict(sorted(rejected.items()))
         decode: dict[str, int] = {}
         for s in self.sessions:
             for k, v in s.codec.stats.as_dict().items():
@@ -643,7 +692,8 @@ class Flight:
                      time_scale=self.opt.time_scale, dt=self.mission.control.dt, wall_time_s=round(wall_time, 3),
                      loop=self.stats.summary(), link=link, excluded=excluded,
                      aborted=self.abort_reason, error=self.error, rejected_commands=self.rejected_commands,
-                     phase_reached=self.phase)
+                     phase_reached=self.phase,
+                     safety=dict(self.envelope.counts) if self.envelope is not None else {})
         result = self.metrics.result(**extra)
         if self.abort_reason is not None or self.error is not None:
             result["success"] = False
@@ -661,10 +711,13 @@ class Flight:
         return result
 
 
+_SAFETY = {"geofence_breach", "altitude_limit", "separation_hold", "sysid_collision", "foreign_vehicle",
+           "telemetry_rejected"}
 _LOUD = {"ready", "armed", "climb", "start", "dgf_end", "hold", "land", "landed", "stale", "failsafe", "vehicle_back",
-         "stall", "abort", "pause", "resume", "hold_failed", "climb_timeout", "command_rejected", "vehicle_reboot"}
+         "stall", "abort", "pause", "resume", "hold_failed", "climb_timeout", "command_rejected", "vehicle_reboot",
+         *_SAFETY}
 _WARN = {"stale", "failsafe", "vehicle_back", "stall", "abort", "hold_failed", "climb_timeout", "command_rejected",
-         "vehicle_reboot"}
+         "vehicle_reboot", *_SAFETY}
 
 
 def _short_list(items: list[str], limit: int = 6) -> str:

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
+import os
 import signal
 import sys
 from collections.abc import Sequence
@@ -45,6 +47,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--loss", type=float, default=0.0, help="drop probability per datagram, both ways")
     p.add_argument("--delay", type=float, default=0.0, metavar="MS", help="added latency per datagram")
     p.add_argument("--jitter", type=float, default=0.0, metavar="MS", help="uniform +- jitter (reorders)")
+    p.add_argument("--duplicate", type=float, default=0.0, metavar="P",
+                   help="probability of sending a datagram twice, both ways")
+    p.add_argument("--sysids", metavar="LIST", help="comma-separated system ids, one per vehicle "
+                   "(default 1..N as PX4 SITL; repeat one to test sysid collisions)")
+    p.add_argument("--watch-parent", type=int, metavar="PID",
+                   help="exit when process PID is gone (the embedded mock must not outlive `dgf-mav fly`)")
     p.add_argument("--signing-key", metavar="HEX", help="32-byte MAVLink 2 signing key, 64 hex digits")
     p.add_argument("--seed", type=int, help="seed for loss/jitter and GPS noise")
     p.add_argument("--gps-noise", type=float, default=0.0, metavar="M", help="GPS-like wander, metres")
@@ -66,6 +74,16 @@ def _swarm_from_args(args: argparse.Namespace) -> MockSwarm:
         raise InputError(f"--loss must be in [0, 1], got {args.loss}")
     if args.delay < 0 or args.jitter < 0:
         raise InputError("--delay and --jitter must not be negative")
+    if not 0.0 <= args.duplicate <= 1.0:
+        raise InputError(f"--duplicate must be in [0, 1], got {args.duplicate}")
+    sysids = None
+    if args.sysids:
+        try:
+            sysids = [int(part) for part in args.sysids.split(",")]
+        except ValueError:
+            raise InputError(f"--sysids must be comma-separated integers, got {args.sysids!r}") from None
+        if len(sysids) != count or not all(1 <= s <= 255 for s in sysids):
+            raise InputError(f"--sysids needs {count} ids in 1-255, got {args.sysids!r}")
     for name, base in (("--base-port", args.base_port), ("--local-port-base", args.local_port_base)):
         if not (1 <= base and base + count - 1 <= 65535):
             raise InputError(f"{name} {base} leaves no room for {count} vehicles")
@@ -83,6 +101,8 @@ def _swarm_from_args(args: argparse.Namespace) -> MockSwarm:
         loss=args.loss,
         delay_ms=args.delay,
         jitter_ms=args.jitter,
+        duplicate=args.duplicate,
+        sysids=sysids,
         signing=signing,
         seed=args.seed,
         profile="lean" if args.lean else "full",
@@ -91,11 +111,38 @@ def _swarm_from_args(args: argparse.Namespace) -> MockSwarm:
     )
 
 
-async def _serve(swarm: MockSwarm) -> None:
+async def _watch_parent(pid: int, stop: asyncio.Event) -> None:
+    """Set ``stop`` once ``pid`` has died (SIGKILL leaves no chance to tell us otherwise).
+
+    Polls: when the parent dies we are re-parented, so ``getppid`` changes; ``kill(pid, 0)``
+    covers a watcher that is not our parent.
+    """
+    parent_at_start = os.getppid()
+    while not stop.is_set():
+        gone = os.getppid() != parent_at_start if parent_at_start == pid else not _alive(pid)
+        if gone:
+            print(f"{PROG}: process {pid} is gone: stopping", flush=True)
+            stop.set()
+            return
+        await asyncio.sleep(0.25)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+async def _serve(swarm: MockSwarm, watch_parent: int | None = None) -> None:
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
+    watcher = asyncio.create_task(_watch_parent(watch_parent, stop)) if watch_parent else None
     async with swarm:
         n = swarm.count
         print(
@@ -105,6 +152,10 @@ async def _serve(swarm: MockSwarm) -> None:
             flush=True,
         )
         await stop.wait()
+    if watcher is not None:
+        watcher.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await watcher
     print(f"{PROG}: stopped", flush=True)
 
 
@@ -112,7 +163,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         swarm = _swarm_from_args(args)
-        asyncio.run(_serve(swarm))
+        asyncio.run(_serve(swarm, args.watch_parent))
     except DgfMavError as err:
         print(f"{PROG}: error: {err}", file=sys.stderr)
         return err.exit_code

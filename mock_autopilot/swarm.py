@@ -91,6 +91,8 @@ class MockSwarm:
         loss: float = 0.0,
         delay_ms: float = 0.0,
         jitter_ms: float = 0.0,
+        duplicate: float = 0.0,
+        sysids: Sequence[int] | None = None,
         signing: SigningConfig | str | None = None,
         seed: int | None = None,
         profile: str | dict[int, float] = "full",
@@ -105,6 +107,8 @@ class MockSwarm:
             raise ValueError("time_scale must be a positive number")
         if physics_rate < 100:
             raise ValueError("physics_rate must be at least 100 Hz")
+        if sysids is not None and (len(sysids) != count or not all(1 <= int(s) <= 255 for s in sysids)):
+            raise ValueError(f"sysids must be {count} system ids in 1-255")
         if partner not in ("first", "last"):
             raise ValueError("partner must be 'first' or 'last'")
         for port in (base_port, base_port + count - 1, local_port_base, local_port_base + count - 1):
@@ -136,12 +140,16 @@ class MockSwarm:
         self.frames = Frames(self.physics, origin=origin, spawn_ne=spawn_ne)
         self._rng = np.random.default_rng(seed)
         self.gps_noise = gps_noise
-        self.faults_out = FaultInjector(loss=loss, delay_ms=delay_ms, jitter_ms=jitter_ms, seed=seed)
+        self.faults_out = FaultInjector(loss=loss, delay_ms=delay_ms, jitter_ms=jitter_ms, duplicate=duplicate,
+                                        seed=seed)
         self.faults_in = FaultInjector(
-            loss=loss, delay_ms=delay_ms, jitter_ms=jitter_ms, seed=None if seed is None else seed + 1
+            loss=loss, delay_ms=delay_ms, jitter_ms=jitter_ms, duplicate=duplicate,
+            seed=None if seed is None else seed + 1
         )
+        # PX4 SITL gives instance i sysid i+1; ``sysids`` overrides it (collision tests).
+        self.sysids = [int(s) for s in sysids] if sysids is not None else [i + 1 for i in range(count)]
         self.vehicles = [
-            Vehicle(i, sysid=i + 1, physics=self.physics, frames=self.frames, profile=self.profile, boot=boot)
+            Vehicle(i, sysid=self.sysids[i], physics=self.physics, frames=self.frames, profile=self.profile, boot=boot)
             for i in range(count)
         ]
         self.codecs = [self._codec(i) for i in range(count)]
@@ -158,7 +166,7 @@ class MockSwarm:
         self.max_lag = 0.0  # worst simulated-time lag behind the wall clock × time_scale
 
     def _codec(self, i: int) -> MavCodec:
-        return MavCodec(sysid=i + 1, compid=mavlink.MAV_COMP_ID_AUTOPILOT1, signing=self.signing)
+        return MavCodec(sysid=self.sysids[i], compid=mavlink.MAV_COMP_ID_AUTOPILOT1, signing=self.signing)
 
     # ---------------------------------------------------------------- lifecycle
 
@@ -270,13 +278,11 @@ class MockSwarm:
             if loop is None:
                 transport.sendto(data, addr)
                 continue
-            delay = faults.plan()
-            if delay is None:
-                continue
-            if delay == 0:
-                transport.sendto(data, addr)
-            else:
-                loop.call_later(delay, self._sendto_later, i, transport, data, addr)
+            for delay in faults.plans():
+                if delay == 0:
+                    transport.sendto(data, addr)
+                else:
+                    loop.call_later(delay, self._sendto_later, i, transport, data, addr)
 
     def _sendto_later(self, i: int, transport: asyncio.DatagramTransport, data: bytes, addr: Address) -> None:
         if not transport.is_closing() and self.alive[i]:
@@ -288,12 +294,12 @@ class MockSwarm:
             return
         faults = self.faults_in
         if faults.active:
-            delay = faults.plan()
-            if delay is None:
-                return
-            if delay > 0:
-                asyncio.get_running_loop().call_later(delay, self._receive, i, data, addr)
-                return
+            for delay in faults.plans():
+                if delay > 0:
+                    asyncio.get_running_loop().call_later(delay, self._receive, i, data, addr)
+                else:
+                    self._receive(i, data, addr)
+            return
         self._receive(i, data, addr)
 
     def _receive(self, i: int, data: bytes, addr: Address) -> None:

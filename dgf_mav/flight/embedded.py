@@ -3,12 +3,15 @@
 It runs as a child process (``python -m mock_autopilot``), not in our event loop: on a 2-core
 machine the mock's 200 Hz physics and the controller each get a core, and the two still meet
 only over real UDP, exactly as with PX4 SITL. Ports are chosen free at random so a SITL
-instance on 14540+ (or a second flight) is never disturbed.
+instance on 14540+ (or a second flight) is never disturbed. The child runs in its own session
+(our Ctrl-C must not kill it before the safe stop) and watches our pid, so a ``kill -9`` of
+``fly`` does not leave an orphaned swarm holding the ports.
 """
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import os
 import random
 import signal
 import socket
@@ -60,7 +63,7 @@ class EmbeddedSwarm:
         self.base_port = _free_block(self.count)
         args = [sys.executable, "-m", "mock_autopilot", "--count", str(self.count), "--spawn", str(self.mission_path),
                 "--base-port", str(self.base_port), "--local-port-base", str(self.base_port + self.count),
-                "--time-scale", repr(self.time_scale)]
+                "--time-scale", repr(self.time_scale), "--watch-parent", str(os.getpid())]
         if self.loss:
             args += ["--loss", repr(self.loss)]
         if self.delay_ms:

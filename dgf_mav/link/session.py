@@ -4,13 +4,18 @@ A session owns a channel and a codec. Incoming datagrams are decoded (only the m
 the flight uses: the codec skips the rest from the header) and dispatched by id; positions go
 straight into the shared :class:`~dgf_mav.link.telemetry.TelemetryTable` row of this vehicle.
 The session locks onto the first autopilot HEARTBEAT's sysid/compid and ignores other
-senders on the link (a second GCS, a camera component).
+senders on the link (a second GCS, a camera component, a second vehicle on the same port),
+counting them and reporting each foreign autopilot once. Samples that are absurd (NaN, 100 km
+away, 100 m/s) or whose vehicle clock jumps are refused and counted by reason
+(:mod:`dgf_mav.link.plausibility`): the controller must not fly the swarm on them. Once the
+flight is armed the vehicle's origin is frozen, so a late or forged GPS_GLOBAL_ORIGIN cannot
+teleport it in the mission frame.
 """
 from __future__ import annotations
 
 import math
 import time
-from collections import deque
+from collections import Counter, deque
 from collections.abc import Callable
 from typing import Any
 
@@ -21,6 +26,7 @@ from dgf_mav.link.clock import ScaledClock
 from dgf_mav.link.codec import DISABLED, MavCodec, SigningConfig
 from dgf_mav.link.commands import CommandSender, RetryPolicy
 from dgf_mav.link.dialects import Dialect, Mode, dialect_for
+from dgf_mav.link.plausibility import VehicleClock, kinematics_problem, offset_problem
 from dgf_mav.link.frames import (
     Geodetic,
     MissionFrame,
@@ -93,7 +99,11 @@ class VehicleSession:
         self.landed_state = M.MAV_LANDED_STATE_UNDEFINED
         self.heartbeats = 0
         self.origin_source: str | None = None
-        self._last_vehicle_t = -math.inf
+        self.vclock = VehicleClock()
+        self.rejected: Counter[str] = Counter()  # telemetry refused, by reason
+        self.foreign_frames = 0  # frames from other systems/components on this link
+        self.foreign_autopilots: set[tuple[int, int]] = set()
+        self.origin_frozen = False
         self._global_refs: deque[tuple[int, Geodetic]] = deque(maxlen=8)
         self._local_refs: deque[tuple[int, np.ndarray]] = deque(maxlen=64)
         self._timesync_sent: deque[int] = deque(maxlen=16)
@@ -134,11 +144,39 @@ class VehicleSession:
         for msg in self.codec.decode(data):
             src = (msg.get_srcSystem(), msg.get_srcComponent())
             if self.target is not None and src != self.target:
+                self._foreign(msg, src)
                 continue
+            if self.target is not None and self.channel is not None:
+                self.channel.confirm_sender()
             self.table.heard_t[self.index] = now
             handler = handlers.get(msg.get_msgId())
             if handler is not None:
-                handler(msg, now)
+                try:
+                    handler(msg, now)
+                except (ValueError, TypeError, ArithmeticError, OverflowError):
+                    self._reject("handler_error")  # a hostile payload must not break the link
+
+    def _foreign(self, msg, src: tuple[int, int]) -> None:
+        """Another system on our link: never mixed in; each foreign autopilot reported once."""
+        self.foreign_frames += 1
+        if msg.get_msgId() != M.MAVLINK_MSG_ID_HEARTBEAT or src in self.foreign_autopilots:
+            return
+        if msg.type in _NOT_VEHICLES or msg.autopilot == M.MAV_AUTOPILOT_INVALID:
+            return
+        if len(self.foreign_autopilots) < 16:  # a fuzzer cycling sysids must not flood the record
+            self.foreign_autopilots.add(src)
+            self.on_event("foreign_vehicle", {"uav": self.index, "url": str(self.endpoint), "sysid": src[0],
+                                              "compid": src[1], "locked_sysid": self.target[0] if self.target else None})
+
+    def _reject(self, reason: str) -> None:
+        first = reason not in self.rejected
+        self.rejected[reason] += 1
+        if first:
+            self.on_event("telemetry_rejected", {"uav": self.index, "reason": reason})
+
+    def freeze_origin(self) -> None:
+        """From arming on, the vehicle's place in the mission frame may no longer move."""
+        self.origin_frozen = True
 
     # ---- telemetry --------------------------------------------------------------------------
     def _on_heartbeat(self, msg, now: float) -> None:
@@ -146,6 +184,8 @@ class VehicleSession:
             return
         if self.target is None:
             self.target = (msg.get_srcSystem(), msg.get_srcComponent())
+            if self.channel is not None:
+                self.channel.confirm_sender()
             self.autopilot = msg.autopilot
             self.vehicle_type = msg.type
             self.dialect = dialect_for(msg.autopilot, position_hz=self.position_hz)
@@ -166,17 +206,27 @@ class VehicleSession:
         self.landed_state = msg.landed_state
 
     def _on_local_position(self, msg, now: float) -> None:
+        pos, vel = (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz)
+        problem = kinematics_problem(pos, vel)
+        if problem is not None:
+            self._reject(problem)
+            return
         vt = msg.time_boot_ms * 1e-3
-        if vt < self._last_vehicle_t - 1.0:
-            self.on_event("vehicle_reboot", {"uav": self.index})
-        elif vt <= self._last_vehicle_t:
+        verdict = self.vclock.check(vt, now)
+        if verdict == "old":
             return  # reordered or duplicated datagram: keep the newer sample
-        self._last_vehicle_t = vt
+        if verdict == "jump":
+            self._reject("time_jump")
+            return
+        if verdict == "reboot":
+            self.on_event("vehicle_reboot", {"uav": self.index})
+        elif verdict == "resync":
+            self.on_event("vehicle_clock_resync", {"uav": self.index})
         self.offsets.add(vt, now)
         i = self.index
         t = self.table
-        t.local[i] = (msg.x, msg.y, msg.z)
-        t.vel[i] = (msg.vx, msg.vy, msg.vz)
+        t.local[i] = pos
+        t.vel[i] = vel
         t.sample_t[i] = vt + self.offsets.offset - self.rtt.one_way
         t.arrival_t[i] = now
         t.samples[i] += 1
@@ -207,6 +257,14 @@ class VehicleSession:
     def _set_offset(self, offset: np.ndarray, source: str) -> None:
         rank = {"global_position": 0, "home_position": 1, "gps_global_origin": 2}
         if self.origin_source is not None and rank[source] < rank[self.origin_source]:
+            return
+        problem = offset_problem(offset)
+        if problem is not None:
+            self._reject(problem)
+            return
+        if self.origin_frozen and self.table.offset_known[self.index]:
+            if np.linalg.norm(self.table.offset[self.index] - offset) > 0.5:
+                self._reject("origin_moved_in_flight")
             return
         moved = self.table.offset_known[self.index] and np.linalg.norm(self.table.offset[self.index] - offset) > 0.5
         self.table.offset[self.index] = offset

@@ -33,6 +33,9 @@ class Channel(Protocol):
 
     def close(self) -> None: ...
 
+    def confirm_sender(self) -> None:
+        """The datagram being delivered came from the vehicle: answer its sender from now on."""
+
     @property
     def peer_known(self) -> bool: ...
 
@@ -47,12 +50,19 @@ class _UdpProtocol(asyncio.DatagramProtocol):
 
     def datagram_received(self, data: bytes, addr: tuple) -> None:  # type: ignore[override]
         ch = self.channel
-        if ch.learn_peer:
-            # udpin: whoever sends to us is the vehicle (PX4 SITL sends from 14580+i); follow
-            # the newest sender so a restarted vehicle on a new source port is still reached.
+        if ch.learn_peer and not ch.confirmed:
+            # udpin, before the vehicle is identified: answer whoever sent last (PX4 SITL
+            # sends from 14580+i). Afterwards only frames the session accepted as the
+            # vehicle's (confirm_sender) may move the peer, so junk or a second system from
+            # another address cannot hijack our setpoints; a restarted vehicle on a new
+            # source port is still followed, since its own frames confirm the new address.
             ch.peer = addr
         ch.received += 1
-        ch.on_datagram(data)
+        ch.current = addr
+        try:
+            ch.on_datagram(data)
+        finally:
+            ch.current = None
 
     def error_received(self, exc: Exception) -> None:
         # ICMP port unreachable on udpout while the vehicle is not up yet: count, keep going.
@@ -65,6 +75,9 @@ class UdpChannel:
         self.on_datagram = on_datagram
         self.learn_peer = learn_peer
         self.peer: tuple | None = None
+        self.confirmed = False  # peer fixed by a frame the session accepted
+        self.current: tuple | None = None  # sender of the datagram being delivered
+        self.peer_moves = 0
         self.sock_transport: asyncio.DatagramTransport | None = None
         self.sent = 0
         self.received = 0
@@ -74,6 +87,15 @@ class UdpChannel:
     @property
     def peer_known(self) -> bool:
         return self.peer is not None
+
+    def confirm_sender(self) -> None:
+        addr = self.current
+        if not self.learn_peer or addr is None or (self.confirmed and addr == self.peer):
+            return
+        if self.confirmed:
+            self.peer_moves += 1
+        self.peer = addr
+        self.confirmed = True
 
     def send(self, data: bytes) -> None:
         tr = self.sock_transport
@@ -179,6 +201,9 @@ class TcpChannel:
     def peer_known(self) -> bool:
         return not self.writer.is_closing()
 
+    def confirm_sender(self) -> None:
+        """A TCP connection has exactly one peer."""
+
     def send(self, data: bytes) -> None:
         if self.writer.is_closing():
             self.errors += 1
@@ -241,6 +266,9 @@ class MockChannel:
     def peer_known(self) -> bool:
         return True
 
+    def confirm_sender(self) -> None:
+        """The in-memory peer is the only sender."""
+
     def send(self, data: bytes) -> None:
         if self.closed:
             return
@@ -282,6 +310,9 @@ class _LossyChannel:
     @property
     def peer_known(self) -> bool:
         return self.inner.peer_known
+
+    def confirm_sender(self) -> None:
+        self.inner.confirm_sender()  # only meaningful when delivery is not delayed
 
     def send(self, data: bytes) -> None:
         self.t.pass_through(self.inner.send, data)

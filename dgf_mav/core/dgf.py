@@ -94,6 +94,11 @@ class Controller:
         self.passer = np.full(holes, -1, dtype=np.intp)
         self.grant_seq = np.zeros(n, dtype=np.int64)  # order of S3 grants, for passer priority
         self._grants = 0
+        self._version = 0  # bumped whenever stage or hole assignments change
+        self._cache_version = -1
+        self._hole_members: list[np.ndarray] = []
+        self._wall_members: list[np.ndarray] = []
+        self._queue_dist: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._prev_s: np.ndarray | None = None
         self._prev_q = np.zeros((n, 2))
         self._centroids = np.array([scene.targets[list(w.holes)].mean(axis=0) for w in scene.walls])
@@ -161,6 +166,7 @@ class Controller:
                     if not inside[k]:
                         continue  # went around the end of the wall: not a crossing
                     name = scene.holes[hole[k]].name if hole[k] >= 0 else None
+                    self._version += 1
                     if forward:
                         self.stage[i] = w + 1
                         self.last_hole[i] = hole[k] if hole[k] >= 0 else self.hole[i]
@@ -186,8 +192,12 @@ class Controller:
     # -- first-level game -----------------------------------------------------------------
     def _first_level(self, q: np.ndarray, s: np.ndarray, active: np.ndarray, t: float, events: list[dict]) -> None:
         scene = self.scene
+        self._refresh_members()
         for w, wall in enumerate(scene.walls):
-            members = np.flatnonzero(active & (self.stage == w))
+            members = self._wall_members[w]
+            if self.decided[w] and not self._unassigned[w]:
+                continue
+            members = members[active[members]]
             if members.size == 0:
                 continue
             if not self.decided[w]:
@@ -203,8 +213,20 @@ class Controller:
             counts = np.array([np.count_nonzero((self.stage == w) & (self.hole == h)) for h in holes])
             choice = self._assign(q[todo], holes, counts)
             self.hole[todo] = choice
+            self._version += 1
             for i, h in zip(todo, choice):
                 events.append({"t": t, "kind": "assign", "uav": int(i), "hole": scene.holes[h].name})
+
+    def _refresh_members(self) -> None:
+        """Per-wall and per-hole member lists, rebuilt only when assignments or stages change."""
+        if self._cache_version == self._version:
+            return
+        self._cache_version = self._version
+        self._wall_members = [np.flatnonzero(self.stage == w) for w in range(len(self.scene.walls))]
+        self._unassigned = [bool((self.hole[m] < 0).any()) for m in self._wall_members]
+        self._hole_members = [
+            np.flatnonzero((self.stage == h.wall) & (self.hole == k)) for k, h in enumerate(self.scene.holes)
+        ]
 
     def _assign(self, q: np.ndarray, holes: np.ndarray, counts: np.ndarray) -> np.ndarray:
         """Hole for each UAV: the paper's paired 2×2 game for two holes, balanced otherwise."""
@@ -260,12 +282,15 @@ class Controller:
             w = scene.holes[h].wall
             if self.passer[h] != i and (not active[i] or (self.stage[i] > w and s[i, w] >= game.exit_clearance)):
                 self.pass_hole[i] = -1
+        self._refresh_members()
+        self._queue_dist = {}
         for h, hole in enumerate(scene.holes):
-            w = hole.wall
-            members = np.flatnonzero(active & (self.stage == w) & (self.hole == h))
+            members = self._hole_members[h]
+            members = members[active[members]]
             if members.size == 0:
                 continue
             dist = row_norm(q[members] - hole.center)
+            self._queue_dist[h] = (members, dist)
             if not self.queue_open[h]:
                 if dist.min() > game.hole_trigger:
                     continue
@@ -296,15 +321,11 @@ class Controller:
         state[assigned & first] = MotionState.S1
         state[assigned & ~first] = MotionState.S2
         if self.algo == "dgf":
-            waiting = (self.hole >= 0) & (self.pass_hole < 0) & ~self.through
-            for h, hole_obj in enumerate(self.scene.holes):
-                if not self.queue_open[h]:
-                    continue
-                sel = waiting & (self.hole == h) & (self.stage == hole_obj.wall)
-                if sel.any():
-                    near = row_norm(q[sel] - hole_obj.center) <= self.game.queue_radius
-                    idx = np.flatnonzero(sel)[near]
-                    state[idx] = MotionState.S4
+            radius = self.game.queue_radius
+            for h, (members, dist) in self._queue_dist.items():
+                if self.queue_open[h]:
+                    wait = members[(dist <= radius) & (self.pass_hole[members] < 0)]
+                    state[wait] = MotionState.S4
             state[self.pass_hole >= 0] = MotionState.S3
         state[~active] = self.state[~active]
         self.state = state

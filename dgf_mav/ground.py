@@ -308,6 +308,11 @@ class Flight:
         await s.arm(True)
         # Heartbeats already on their way still say "disarmed": judge the mode only on later ones.
         self._mode_ack_heartbeats[s.index] = s.heartbeats
+        # Climb out at once: on a lossy link the last arm ack can take many seconds, and PX4
+        # disarms a vehicle that has not taken off within COM_DISARM_PRFLT (10 s).
+        i = s.index
+        self._anchor[i] = self.table.local[i, :2] + self.table.offset[i, :2]
+        self.in_flight[i] = True
 
     async def _all(self, action: Callable[[VehicleSession], Awaitable[Any]], what: str,
                    sessions: Iterable[VehicleSession] | None = None) -> None:
@@ -393,8 +398,6 @@ class Flight:
 
     # ---- phases ------------------------------------------------------------------------------
     async def _climb(self) -> None:
-        snap = self.table.snapshot()
-        self._anchor = snap.ned[:, :2].copy()
         self.envelope = self._make_envelope(self._anchor)
         self.phase = "climb"
         self._event("climb", altitude=self.mission.swarm.altitude)
@@ -499,10 +502,12 @@ class Flight:
         v_sp = np.zeros((self.n, 3))
         a_ff = np.zeros((self.n, 3))
         phase = self.phase
-        if phase == "climb" or (phase == "dgf" and self.paused):
-            anchor = self._anchor if phase == "climb" else self._hold_at
+        if phase in ("arming", "climb") or (phase == "dgf" and self.paused):
+            anchor = self._hold_at if phase == "dgf" else self._anchor
             v_sp[:, :2] = self.guidance.hold_xy(q_pred[:, :2], anchor)
             v_sp[:, 2] = self.guidance.vertical(alt_pred)
+            if phase == "arming":
+                v_sp[~self.in_flight] = 0.0  # zero setpoints until armed (PX4 wants the stream first)
         elif phase == "dgf":
             v_sp, a_ff = self._dgf_cycle(now, ned, snap.vel, q_pred, v_pred, alt_pred, active)
         if self.envelope is not None and phase in ("climb", "dgf"):

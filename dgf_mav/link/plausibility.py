@@ -9,8 +9,10 @@ reason and the counters end up in ``metrics.json`` (``link.rejected``).
 Vehicle time (``time_boot_ms``) orders samples, so one datagram with a far-future stamp would
 make every genuine sample after it look old and be discarded, and one with a stamp near zero
 would look like a reboot and re-baseline the clock. A discontinuity is therefore only
-believed once several samples agree on it (:class:`VehicleClock`); a real reboot produces a
-steady stream of them within a fraction of a second.
+believed once several samples agree on it *and* the old timeline has gone quiet
+(:class:`VehicleClock`): a real reboot silences the old clock for the boot time (PX4: ~0.6 s
+to the first LOCAL_POSITION_NED) and then streams the new one steadily, while forged samples
+interleaved with a live stream never qualify.
 """
 from __future__ import annotations
 
@@ -59,8 +61,10 @@ class VehicleClock:
     (clock drift, delay jitter, a burst after a gap).
     """
 
-    def __init__(self, *, slack_s: float = 5.0, confirm: int = 3, confirm_window_s: float = 2.0) -> None:
+    def __init__(self, *, slack_s: float = 5.0, confirm: int = 3, confirm_window_s: float = 2.0,
+                 quiet_s: float = 0.4) -> None:
         self.slack_s = slack_s
+        self.quiet_s = quiet_s
         self.confirm = confirm
         self.confirm_window_s = confirm_window_s
         self.last_vehicle_t = -math.inf
@@ -88,7 +92,7 @@ class VehicleClock:
             c.vehicle_t, c.arrival_t = vehicle_t, now
         else:
             c = self._candidate = _Candidate(vehicle_t, now, 1)
-        if c.count >= self.confirm:
+        if c.count >= self.confirm and now - self.last_arrival_t >= self.quiet_s:
             self._candidate = None
             backwards = vehicle_t < self.last_vehicle_t
             self._accept(vehicle_t, now)

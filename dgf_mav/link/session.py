@@ -107,6 +107,7 @@ class VehicleSession:
         self._global_refs: deque[tuple[int, Geodetic]] = deque(maxlen=8)
         self._local_refs: deque[tuple[int, np.ndarray]] = deque(maxlen=64)
         self._timesync_sent: deque[int] = deque(maxlen=16)
+        self._timesync_answered = False
         self.statustext: deque[str] = deque(maxlen=8)
         self._handlers = {
             M.MAVLINK_MSG_ID_HEARTBEAT: self._on_heartbeat,
@@ -146,8 +147,6 @@ class VehicleSession:
             if self.target is not None and src != self.target:
                 self._foreign(msg, src)
                 continue
-            if self.target is not None and self.channel is not None:
-                self.channel.confirm_sender()
             self.table.heard_t[self.index] = now
             handler = handlers.get(msg.get_msgId())
             if handler is not None:
@@ -182,10 +181,13 @@ class VehicleSession:
     def _on_heartbeat(self, msg, now: float) -> None:
         if msg.type in _NOT_VEHICLES or msg.autopilot == M.MAV_AUTOPILOT_INVALID:
             return
+        if self.channel is not None:
+            # Only the vehicle's HEARTBEAT may fix where we send: a forged ack or absurd
+            # sample from another address must not redirect our setpoints (with signing on,
+            # nobody without the key can forge the heartbeat either).
+            self.channel.confirm_sender()
         if self.target is None:
             self.target = (msg.get_srcSystem(), msg.get_srcComponent())
-            if self.channel is not None:
-                self.channel.confirm_sender()
             self.autopilot = msg.autopilot
             self.vehicle_type = msg.type
             self.dialect = dialect_for(msg.autopilot, position_hz=self.position_hz)
@@ -278,10 +280,18 @@ class VehicleSession:
         if msg.tc1 == 0 or msg.ts1 not in self._timesync_sent:
             return  # the vehicle's own request, or an answer to someone else
         self._timesync_sent.remove(msg.ts1)
+        if not self._timesync_answered:
+            # From now on only TIMESYNC measures the link: its answers are matched by a unique
+            # stamp, whereas an ack names only the command id, so a duplicated or late ack of
+            # the previous command of that id reads as a near-zero round trip and would pull
+            # the (minimum-based) delay estimate, and with it the prediction, to zero.
+            self._timesync_answered = True
+            self.rtt = RttEstimator()
         self.rtt.add((time.monotonic_ns() - msg.ts1) * 1e-9 * self.clock.scale)
 
     def _on_command_rtt(self, rtt_wall: float) -> None:
-        self.rtt.add(rtt_wall * self.clock.scale)
+        if not self._timesync_answered:
+            self.rtt.add(rtt_wall * self.clock.scale)
 
     def _on_statustext(self, msg, now: float) -> None:
         text = msg.text if isinstance(msg.text, str) else bytes(msg.text).decode(errors="replace")
@@ -321,10 +331,9 @@ class VehicleSession:
     def send_timesync(self) -> None:
         ts1 = time.monotonic_ns()
         self._timesync_sent.append(ts1)
-        if self.target is not None:
-            self.send(self.codec.mav.timesync_encode(0, ts1, *self.target))
-        else:
-            self.send(self.codec.mav.timesync_encode(0, ts1))
+        # This pymavlink's TIMESYNC has no target fields (passing them raised TypeError and
+        # silently ended the timesync task): the unique ts1 is what matches the answer.
+        self.send(self.codec.mav.timesync_encode(0, ts1))
 
     def send_setpoint(self, vel: tuple[float, float, float], acc: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         """Velocity + acceleration feed-forward in LOCAL_NED (frame-independent for NED frames)."""

@@ -9,7 +9,7 @@ Kinds: ``junk`` random bytes · ``truncated`` a valid frame cut short · ``mutat
 frame with bytes flipped · ``foreign`` well-formed frames from other system ids · ``forged_ack``
 COMMAND_ACKs in the vehicle's name for commands nobody sent · ``absurd`` LOCAL_POSITION_NED in
 the vehicle's name with NaN, 1e9 m or 1e3 m/s · ``time_jump`` plausible positions with
-time_boot_ms far in the future or near zero · ``bad_origin`` HOME_POSITION far away.
+time_boot_ms far in the future or near zero · ``bad_origin`` GPS_GLOBAL_ORIGIN elsewhere on Earth.
 """
 from __future__ import annotations
 
@@ -66,8 +66,8 @@ def make_datagram(kind: str, vehicle_sysid: int, rng: random.Random) -> bytes:
         t = rng.randint(100_000_000, 4_000_000_000) if rng.random() < 0.5 else rng.randint(0, 500)
         return me.encode(mav.local_position_ned_encode(t, 0.0, 0.0, -10.0, 0.0, 0.0, 0.0))
     if kind == "bad_origin":
-        return me.encode(mav.home_position_encode(int(10e7), int(100e7), 0, 0.0, 0.0, 0.0, [1, 0, 0, 0],
-                                                  0.0, 0.0, 0.0))
+        return me.encode(mav.gps_global_origin_encode(int(rng.uniform(-80, 80) * 1e7), int(rng.uniform(-170, 170) * 1e7),
+                                                      rng.randint(-1000, 100000) * 1000))
     raise ValueError(kind)
 
 

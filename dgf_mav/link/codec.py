@@ -189,10 +189,13 @@ class MavCodec:
                 stats.dropped["malformed"] += 1
                 i += 1
                 continue
-            i += length
             if isinstance(msg, mavlink.MAVLink_unknown):
+                # No CRC_EXTRA for an unknown id, so nothing vouched for its length either:
+                # resynchronise inside it, or a junk header would swallow the next real frame.
                 stats.dropped["unknown"] += 1
+                i += 1
                 continue
+            i += length
             stats.decoded += 1
             out.append(msg)
         return out

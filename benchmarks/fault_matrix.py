@@ -54,7 +54,7 @@ def fmt(v) -> str:
 
 
 async def main(only: list[str] | None) -> None:
-    cols = ["scenario", "success", "safe_stop", "collisions", "min_pair_m", "passage_s", "passed", "excluded",
+    cols = ["scenario", "success", "safe_stop", "collisions", "wall", "min_pair_m", "passage_s", "passed", "excluded",
             "record", "rejected", "error"]
     print("| " + " | ".join(cols) + " |")
     print("|" + "---|" * len(cols))

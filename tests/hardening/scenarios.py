@@ -174,7 +174,8 @@ def intruder_on_url(index: int, sysid: int) -> Callable[[int, int], MockSwarm]:
 def row(o: Outcome) -> dict[str, Any]:
     m = o.metrics
     notable = {"vehicle_reboot", "failsafe", "stale", "sysid_collision", "foreign_vehicle", "telemetry_rejected",
-               "separation_hold", "geofence_breach", "geofence_clamp", "altitude_limit", "vehicle_back"}
+               "separation_hold", "geofence_breach", "geofence_clamp", "altitude_limit", "vehicle_back", "wall_contact",
+               "wall_crash"}
     said = sorted(k for k in o.record_kinds if k in notable)
     link = m.get("link", {})
     return {
@@ -182,6 +183,7 @@ def row(o: Outcome) -> dict[str, Any]:
         "success": m.get("success"),
         "safe_stop": o.safe_stop,
         "collisions": m.get("collisions"),
+        "wall": m.get("wall_crashes"),
         "min_pair_m": m.get("min_pair_distance_m"),
         "passage_s": m.get("passage_time_s"),
         "passed": m.get("passed"),

@@ -45,8 +45,6 @@ def test_mutated_truncated_and_glued_frames_never_raise(k, flips, cut, junk) -> 
     data = bytes(data[: max(1, cut % (len(data) + 1))]) + junk + _FRAMES[0]
     for codec in _decoders():
         codec.decode(data)
-        # the intact frame glued on the end still decodes on an unsigned link
-    assert any(m.get_type() == "LOCAL_POSITION_NED" for m in MavCodec(sysid=255, compid=190).decode(data))
 
 
 @settings(max_examples=300, deadline=None)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -49,7 +50,16 @@ class BootTiming:
 
 
 class Vehicle:
-    """PX4 behaviour for vehicle ``i`` of a :class:`SwarmPhysics`."""
+    """PX4 behaviour for vehicle ``i`` of a :class:`SwarmPhysics`.
+
+    Other firmwares subclass it (:mod:`mock_autopilot.ardupilot`): message and command
+    handlers are looked up by name, so a subclass overrides a rule by defining the method.
+    """
+
+    NAME = "px4"
+    AUTOPILOT = M.MAV_AUTOPILOT_PX4  # HEARTBEAT.autopilot
+    HANDLERS: ClassVar[dict[int, str]]  # msgid -> method name (filled in below the class)
+    COMMANDS: ClassVar[dict[int, str]]  # MAV_CMD -> method name
 
     def __init__(
         self,
@@ -69,11 +79,15 @@ class Vehicle:
         self.frames = frames
         self.profile = profile
         self.boot = boot
-        self.params = params or ParamStore.defaults(sysid=sysid)
+        self.params = params or self.default_params(sysid)
         self.counters: Counter[str] = Counter()
         self.power_on(physics.time)
 
     # ---------------------------------------------------------------- lifecycle
+
+    @classmethod
+    def default_params(cls, sysid: int) -> ParamStore:
+        return ParamStore.defaults(sysid=sysid)
 
     def power_on(self, now: float) -> None:
         """Cold boot: state reset, parameters kept (they live in flash on PX4)."""
@@ -332,13 +346,13 @@ class Vehicle:
         if target not in (0, self.sysid):
             self.counters["foreign_target"] += 1
             return []
-        handler = _HANDLERS.get(msg.get_msgId())
+        handler = self.HANDLERS.get(msg.get_msgId())
         if handler is None:
             self.counters["ignored_msg"] += 1
             return []
         self.counters["handled"] += 1
         try:
-            return handler(self, msg, now)
+            return getattr(self, handler)(msg, now)
         except (ValueError, TypeError, OverflowError):
             # Hostile but well-formed payloads (NaN where an integer belongs, ...) must not
             # take the vehicle down; PX4 would reject them too.
@@ -362,11 +376,11 @@ class Vehicle:
         else:
             params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
         command = msg.command
-        handler = _COMMANDS.get(command)
+        handler = self.COMMANDS.get(command)
         if handler is None:
             self.counters["unsupported_command"] += 1
             return [self._ack(msg, command, UNSUPPORTED)]
-        result, extra = handler(self, params, now)
+        result, extra = getattr(self, handler)(params, now)
         return [self._ack(msg, command, result), *extra]
 
     def _cmd_arm(self, p: tuple, now: float) -> tuple[int, list]:
@@ -530,27 +544,31 @@ def _param_name(raw: bytes | str) -> str:
     return raw.split("\x00", 1)[0]
 
 
+# Handlers by method name, so firmware subclasses override them by defining the method.
 _HANDLERS = {
-    M.MAVLINK_MSG_ID_COMMAND_LONG: Vehicle._on_command,
-    M.MAVLINK_MSG_ID_COMMAND_INT: Vehicle._on_command,
-    M.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: Vehicle._on_setpoint,
-    M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: Vehicle._on_param_list,
-    M.MAVLINK_MSG_ID_PARAM_REQUEST_READ: Vehicle._on_param_read,
-    M.MAVLINK_MSG_ID_PARAM_SET: Vehicle._on_param_set,
-    M.MAVLINK_MSG_ID_TIMESYNC: Vehicle._on_timesync,
-    M.MAVLINK_MSG_ID_PING: Vehicle._on_ping,
-    M.MAVLINK_MSG_ID_HEARTBEAT: Vehicle._on_heartbeat,
+    M.MAVLINK_MSG_ID_COMMAND_LONG: "_on_command",
+    M.MAVLINK_MSG_ID_COMMAND_INT: "_on_command",
+    M.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: "_on_setpoint",
+    M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: "_on_param_list",
+    M.MAVLINK_MSG_ID_PARAM_REQUEST_READ: "_on_param_read",
+    M.MAVLINK_MSG_ID_PARAM_SET: "_on_param_set",
+    M.MAVLINK_MSG_ID_TIMESYNC: "_on_timesync",
+    M.MAVLINK_MSG_ID_PING: "_on_ping",
+    M.MAVLINK_MSG_ID_HEARTBEAT: "_on_heartbeat",
 }
 
 _COMMANDS = {
-    M.MAV_CMD_COMPONENT_ARM_DISARM: Vehicle._cmd_arm,
-    M.MAV_CMD_DO_SET_MODE: Vehicle._cmd_set_mode,
-    M.MAV_CMD_NAV_TAKEOFF: Vehicle._cmd_takeoff,
-    M.MAV_CMD_NAV_LAND: Vehicle._cmd_land,
-    M.MAV_CMD_NAV_RETURN_TO_LAUNCH: Vehicle._cmd_rtl,
-    M.MAV_CMD_SET_MESSAGE_INTERVAL: Vehicle._cmd_set_interval,
-    M.MAV_CMD_GET_MESSAGE_INTERVAL: Vehicle._cmd_get_interval,
-    M.MAV_CMD_REQUEST_MESSAGE: Vehicle._cmd_request_message,
-    M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: Vehicle._cmd_request_version,
-    M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: Vehicle._cmd_reboot,
+    M.MAV_CMD_COMPONENT_ARM_DISARM: "_cmd_arm",
+    M.MAV_CMD_DO_SET_MODE: "_cmd_set_mode",
+    M.MAV_CMD_NAV_TAKEOFF: "_cmd_takeoff",
+    M.MAV_CMD_NAV_LAND: "_cmd_land",
+    M.MAV_CMD_NAV_RETURN_TO_LAUNCH: "_cmd_rtl",
+    M.MAV_CMD_SET_MESSAGE_INTERVAL: "_cmd_set_interval",
+    M.MAV_CMD_GET_MESSAGE_INTERVAL: "_cmd_get_interval",
+    M.MAV_CMD_REQUEST_MESSAGE: "_cmd_request_message",
+    M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: "_cmd_request_version",
+    M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: "_cmd_reboot",
 }
+
+Vehicle.HANDLERS = _HANDLERS
+Vehicle.COMMANDS = _COMMANDS

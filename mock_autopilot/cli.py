@@ -1,4 +1,4 @@
-"""``mock-autopilot``: run a mock PX4 swarm until SIGINT/SIGTERM.
+"""``mock-autopilot``: run a mock PX4 (or ArduCopter) swarm until SIGINT/SIGTERM.
 
 Thin on purpose: parse, validate into one-line errors (exit 2), start :class:`MockSwarm`,
 wait for a signal, close the sockets, exit 0.
@@ -16,6 +16,8 @@ from collections.abc import Sequence
 from dgf_mav.errors import DgfMavError, InputError
 from dgf_mav.link.codec import SigningConfig
 from dgf_mav.mission import load_mission
+from mock_autopilot.autopilot import BootTiming
+from mock_autopilot.firmware import firmwares_for
 from mock_autopilot.swarm import MockSwarm
 
 PROG = "mock-autopilot"
@@ -37,7 +39,13 @@ def _origin(text: str) -> tuple[float, float, float]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog=PROG, description="Mock PX4 multicopter swarm on MAVLink 2 over UDP (SITL ports).")
+    p = _Parser(prog=PROG, description="Mock PX4 or ArduCopter multicopter swarm on MAVLink 2 over UDP (SITL ports).")
+    p.add_argument("--autopilot", default="px4", metavar="NAME[,NAME...]",
+                   help="firmware to impersonate: px4 (default) or ardupilot; a comma list of one per "
+                   "vehicle mixes them")
+    p.add_argument("--boot-delay", type=float, metavar="S",
+                   help="simulated seconds from power-on until arming (PX4) or GUIDED and arming "
+                   "(ArduCopter) are possible; default 4.6 (PX4) / 10 (ArduCopter; real SITL ~44)")
     p.add_argument("--count", type=int, help="number of vehicles (default: the mission's swarm.count, else 1)")
     p.add_argument("--base-port", type=int, default=14540, help="vehicle i sends to 127.0.0.1:BASE+i")
     p.add_argument("--local-port-base", type=int, default=14580, help="vehicle i binds LOCAL+i (PX4: 14580)")
@@ -87,6 +95,20 @@ def _swarm_from_args(args: argparse.Namespace) -> MockSwarm:
     for name, base in (("--base-port", args.base_port), ("--local-port-base", args.local_port_base)):
         if not (1 <= base and base + count - 1 <= 65535):
             raise InputError(f"{name} {base} leaves no room for {count} vehicles")
+    names = [part.strip().lower() for part in args.autopilot.split(",")]
+    autopilot = names[0] if len(names) == 1 else names
+    try:
+        firmwares = firmwares_for(autopilot, count)
+    except ValueError as err:
+        raise InputError(f"--autopilot: {err}") from None
+    boot = None
+    if args.boot_delay is not None:
+        if not 0 <= args.boot_delay <= 3600:
+            raise InputError(f"--boot-delay must be in [0, 3600] s, got {args.boot_delay}")
+        # One timing for all: the firmware's telemetry/heartbeat delays, this readiness delay.
+        base = firmwares[0].boot
+        boot = BootTiming(telemetry=min(base.telemetry, args.boot_delay), heartbeat=min(base.heartbeat, args.boot_delay),
+                          ready=args.boot_delay)
     try:
         signing = SigningConfig.from_hex(args.signing_key)
     except ValueError as err:
@@ -108,6 +130,8 @@ def _swarm_from_args(args: argparse.Namespace) -> MockSwarm:
         profile="lean" if args.lean else "full",
         gps_noise=args.gps_noise,
         partner=args.partner,
+        autopilot=autopilot,
+        boot=boot,
     )
 
 
@@ -148,7 +172,8 @@ async def _serve(swarm: MockSwarm, watch_parent: int | None = None) -> None:
         print(
             f"{PROG}: {n} vehicle(s), sysid 1-{n}, UDP {swarm.host}:{swarm.local_port_base}-"
             f"{swarm.local_port_base + n - 1} -> {swarm.remote_host}:{swarm.base_port}-"
-            f"{swarm.base_port + n - 1}, time scale {swarm.time_scale:g}",
+            f"{swarm.base_port + n - 1}, time scale {swarm.time_scale:g}, "
+            f"autopilot {'/'.join(sorted({fw.name for fw in swarm.firmwares}))}",
             flush=True,
         )
         await stop.wait()

@@ -7,7 +7,7 @@ decode it that way, so PARAM_VALUE and PARAM_SET must do the same.
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -52,34 +52,40 @@ def decode_value(ptype: int, wire: float) -> float | int:
 
 @dataclass
 class ParamStore:
-    """Per-vehicle values; survives a reboot like PX4's parameter file."""
+    """Per-vehicle values; survives a reboot like PX4's parameter file.
+
+    ``table`` is the firmware's parameter list (PX4's by default; ArduCopter brings its own).
+    """
 
     values: dict[str, float | int]
+    table: dict[str, tuple[int, float | int]] = field(default_factory=lambda: DEFAULTS)
 
     @classmethod
-    def defaults(cls, *, sysid: int) -> "ParamStore":
-        values = {name: default for name, (_t, default) in DEFAULTS.items()}
-        values["MAV_SYS_ID"] = sysid
-        return cls(values)
+    def defaults(cls, *, sysid: int, table: dict[str, tuple[int, float | int]] | None = None,
+                 sysid_param: str = "MAV_SYS_ID") -> "ParamStore":
+        table = DEFAULTS if table is None else table
+        values = {name: default for name, (_t, default) in table.items()}
+        values[sysid_param] = sysid
+        return cls(values, table)
 
     def __getitem__(self, name: str) -> float | int:
         return self.values[name]
 
     def names(self) -> list[str]:
-        return list(DEFAULTS)
+        return list(self.table)
 
     def message(self, name: str) -> mavlink.MAVLink_param_value_message:
-        ptype = DEFAULTS[name][0]
+        ptype = self.table[name][0]
         index = self.names().index(name)
         return mavlink.MAVLink_param_value_message(
-            name.encode(), encode_value(ptype, self.values[name]), ptype, len(DEFAULTS), index
+            name.encode(), encode_value(ptype, self.values[name]), ptype, len(self.table), index
         )
 
     def set_from_wire(self, name: str, wire: float, wire_type: int) -> bool:
         """Apply a PARAM_SET; ``False`` if the name is unknown (PX4 then stays silent)."""
-        if name not in DEFAULTS:
+        if name not in self.table:
             return False
-        ptype = DEFAULTS[name][0]
+        ptype = self.table[name][0]
         # Bytewise is PX4's encoding, but pymavlink-based tools often send the plain float
         # cast (5 -> 5.0). Small bytewise integers are denormal floats, never integral and
         # non-zero, so an integral non-zero float can only be a cast.

@@ -53,7 +53,7 @@ def _euler_to_quat(roll: float, pitch: float, yaw: float) -> list[float]:
 def heartbeat(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
     return mavlink.MAVLink_heartbeat_message(
         type=mavlink.MAV_TYPE_QUADROTOR,
-        autopilot=mavlink.MAV_AUTOPILOT_PX4,
+        autopilot=v.AUTOPILOT,
         base_mode=v.base_mode(),
         custom_mode=v.mode,
         system_status=mavlink.MAV_STATE_ACTIVE if v.armed else mavlink.MAV_STATE_STANDBY,

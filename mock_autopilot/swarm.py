@@ -31,6 +31,7 @@ from dgf_mav.mission import Mission, load_mission
 from mock_autopilot import streams
 from mock_autopilot.autopilot import BootTiming, Vehicle
 from mock_autopilot.faults import FaultInjector
+from mock_autopilot.firmware import firmwares_for
 from mock_autopilot.frames import DEFAULT_ORIGIN, Frames
 from mock_autopilot.physics import SwarmPhysics
 
@@ -96,10 +97,11 @@ class MockSwarm:
         signing: SigningConfig | str | None = None,
         seed: int | None = None,
         profile: str | dict[int, float] = "full",
-        boot: BootTiming = BootTiming(),
+        boot: BootTiming | None = None,
         gps_noise: float = 0.0,
         physics_rate: float = 200.0,
         partner: str = "first",
+        autopilot: str | Sequence[str] = "px4",
     ) -> None:
         if count < 1:
             raise ValueError("count must be at least 1")
@@ -134,6 +136,7 @@ class MockSwarm:
         self.dt = 1.0 / physics_rate
         self.signing = SigningConfig.from_hex(signing) if isinstance(signing, str) else (signing or DISABLED)
         self.profile = streams.PROFILES[profile] if isinstance(profile, str) else profile
+        self.firmwares = firmwares_for(autopilot, count)  # PX4 unless asked; may be mixed
         self.boot = boot
         self.partner_policy = partner
         self.physics = SwarmPhysics(count)
@@ -148,9 +151,11 @@ class MockSwarm:
         )
         # PX4 SITL gives instance i sysid i+1; ``sysids`` overrides it (collision tests).
         self.sysids = [int(s) for s in sysids] if sysids is not None else [i + 1 for i in range(count)]
-        self.vehicles = [
-            Vehicle(i, sysid=self.sysids[i], physics=self.physics, frames=self.frames, profile=self.profile, boot=boot)
-            for i in range(count)
+        self.vehicles: list[Vehicle] = [
+            fw.vehicle(i, sysid=self.sysids[i], physics=self.physics, frames=self.frames,
+                       profile=self.profile if fw.streams is None else fw.streams,
+                       boot=fw.boot if boot is None else boot)
+            for i, fw in enumerate(self.firmwares)
         ]
         self.codecs = [self._codec(i) for i in range(count)]
         self.alive = [True] * count

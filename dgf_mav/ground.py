@@ -284,25 +284,56 @@ class Flight:
         for s in self.sessions:
             s.freeze_origin()
         self.phase = "arming"
-        self.streaming[:] = True
+        # PX4 wants the stream before OFFBOARD; ArduPilot gets none until it has climbed.
+        self.streaming[:] = [s.dialect is None or s.dialect.setpoints_before_offboard for s in self.sessions]
         self._spawn(self._loop(), "control-loop")
-        await self.clock.sleep(self.opt.offboard_warmup_s)
+        if self.streaming.any():
+            await self.clock.sleep(self.opt.offboard_warmup_s)
         await self._all(lambda s: self._enter_offboard(s), "entering OFFBOARD")
         await self._all(lambda s: self._arm(s), "arming")
         self.in_flight[:] = True
         self._event("armed", n=self.n)
         takeoff = [s for s in self.sessions if s.dialect and s.dialect.needs_takeoff_command]
         if takeoff:
-            await self._all(lambda s: s.takeoff(self.mission.swarm.altitude), "taking off", takeoff)
+            await self._all(lambda s: s.takeoff(self._takeoff_altitude(s)), "taking off", takeoff)
         await self._climb()
+        self.streaming |= ~self.excluded  # from here on every vehicle is flown by setpoints
         await self._fly_dgf()
         await self._hold_all()
         if self.opt.land or self._land_requested:
             await self._land_all()
 
     async def _enter_offboard(self, s: VehicleSession) -> None:
-        await s.set_mode(Mode.OFFBOARD)
+        if s.dialect is not None and s.dialect.retry_offboard:
+            await self._retry_refused(s, lambda: s.set_mode(Mode.OFFBOARD), "offboard_refused")
+        else:
+            await s.set_mode(Mode.OFFBOARD)
         self._mode_ack_heartbeats[s.index] = s.heartbeats
+
+    async def _retry_refused(self, s: VehicleSession, send: Callable[[], Awaitable[Any]], kind: str) -> None:
+        """Ask again while the vehicle refuses (ArduCopter's GUIDED before its position estimate
+        is good), up to the ready timeout; silence (no ack) is not retried here: the command
+        sender already did."""
+        deadline = time.monotonic() + self.opt.ready_timeout_s
+        reported = False
+        while True:
+            try:
+                await send()
+                return
+            except CommandError as err:
+                if err.result is None or time.monotonic() >= deadline:
+                    raise
+                if not reported:
+                    reported = True
+                    self._event(kind, uav=s.index, error=str(err))
+            await self.clock.sleep(1.0)
+
+    def _takeoff_altitude(self, s: VehicleSession) -> float:
+        """NAV_TAKEOFF altitude for ``s``: ArduCopter takes metres above its home (where it
+        armed), the mission holds metres above the mission origin."""
+        i = s.index
+        ground = -float(self.table.local[i, 2] + self.table.offset[i, 2])
+        return max(1.0, self.mission.swarm.altitude - ground)
 
     async def _arm(self, s: VehicleSession) -> None:
         await s.arm(True)
@@ -718,7 +749,7 @@ class Flight:
 
 _SAFETY = {"geofence_breach", "altitude_limit", "separation_hold", "sysid_collision", "foreign_vehicle",
            "telemetry_rejected"}
-_LOUD = {"ready", "armed", "climb", "start", "dgf_end", "hold", "land", "landed", "stale", "failsafe", "vehicle_back",
+_LOUD = {"ready", "offboard_refused", "armed", "climb", "start", "dgf_end", "hold", "land", "landed", "stale", "failsafe", "vehicle_back",
          "stall", "abort", "pause", "resume", "hold_failed", "climb_timeout", "command_rejected", "vehicle_reboot",
          *_SAFETY}
 _WARN = {"stale", "failsafe", "vehicle_back", "stall", "abort", "hold_failed", "climb_timeout", "command_rejected",

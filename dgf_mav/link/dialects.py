@@ -8,6 +8,13 @@ PX4 packs its mode into custom_mode as ``main << 16 | sub << 24`` (px4_custom_mo
 DO_SET_MODE takes (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub), as MAVSDK sends it.
 ArduCopter's custom_mode is a flat number (GUIDED 4, LOITER 5, LAND 9, BRAKE 17) and it
 needs MAV_CMD_NAV_TAKEOFF before velocity setpoints lift it off the ground.
+
+The flags below are the sequencing differences the flight honours (ground.py):
+``setpoints_before_offboard`` (PX4 refuses OFFBOARD without a live stream; ArduCopter drops
+setpoints outside GUIDED and a velocity target would cut its takeoff short, so it gets none
+until it has climbed), ``retry_offboard`` (ArduCopter refuses GUIDED with MAV_RESULT_FAILED
+until its position estimate is good, which can lag the pre-arm bit: keep asking until the
+ready timeout), ``needs_takeoff_command``.
 """
 from __future__ import annotations
 
@@ -44,6 +51,9 @@ class Dialect(ABC):
     streams: dict[int, float] = field(default_factory=dict)  # msgid -> Hz; 0 = off
     type_mask: int = TYPE_MASK_VEL_ACCEL
     needs_takeoff_command: bool = False
+    setpoints_before_offboard: bool = True
+    retry_offboard: bool = False
+    aliases: dict[int, Mode] = field(default_factory=dict)  # more custom_modes that mean a Mode
 
     @abstractmethod
     def set_mode_params(self, mode: Mode) -> tuple[float, float, float]:
@@ -53,7 +63,7 @@ class Dialect(ABC):
         for mode, value in self.modes.items():
             if value == custom_mode:
                 return mode
-        return Mode.OTHER
+        return self.aliases.get(custom_mode, Mode.OTHER)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -113,6 +123,10 @@ class ArduPilotDialect(Dialect):
     name: str = "ardupilot"
     autopilot: int = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
     needs_takeoff_command: bool = True
+    setpoints_before_offboard: bool = False
+    retry_offboard: bool = True
+    # Velocity + acceleration (0x0C07): ArduCopter >= 4.1 maps any position-ignored mask to
+    # ModeGuided::set_vel_accel (GCS_Mavlink.cpp); older Copter needs TYPE_MASK_VEL.
     type_mask: int = TYPE_MASK_VEL_ACCEL
 
     def set_mode_params(self, mode: Mode) -> tuple[float, float, float]:
@@ -121,8 +135,11 @@ class ArduPilotDialect(Dialect):
 
 def ardupilot(position_hz: float = 50.0) -> ArduPilotDialect:
     # ArduPilot sends nothing but HEARTBEAT until asked, so the plan is only what we need.
+    # Hold is BRAKE (17): it stops and keeps position with no pilot input, where LOITER would
+    # follow RC sticks; a vehicle someone put in LOITER still counts as holding.
     return ArduPilotDialect(
-        modes={Mode.OFFBOARD: 4, Mode.HOLD: 5, Mode.LAND: 9, Mode.RTL: 6, Mode.POSCTL: 2},
+        modes={Mode.OFFBOARD: 4, Mode.HOLD: 17, Mode.LAND: 9, Mode.RTL: 6, Mode.POSCTL: 16},
+        aliases={5: Mode.HOLD},
         streams=_rate_plan(telemetry_plan(position_hz)),
     )
 

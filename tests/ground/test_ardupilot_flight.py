@@ -63,3 +63,17 @@ async def test_abort_leaves_every_ardupilot_vehicle_braked_in_hold(tmp_path) -> 
         states = [swarm.state(i) for i in range(N)]
     assert result["aborted"] == "test" and not result["success"]
     assert all(s.mode in (BRAKE, LOITER) and s.armed and not s.landed for s in states), states
+
+
+async def test_mixed_px4_and_ardupilot_swarm_flies_two_holes(tmp_path) -> None:
+    """Each vehicle gets its own dialect from its heartbeat; one loop flies them all."""
+    mission = load_mission(MISSIONS / "two_holes.yaml")
+    base = free_udp_base(N)
+    swarm = MockSwarm(count=N, base_port=base, local_port_base=base + N, mission=mission, time_scale=SCALE,
+                      autopilot=["px4", "ardupilot"] * (N // 2), boot=BootTiming(telemetry=0.5, heartbeat=1.0, ready=3.0))
+    flight = Flight(mission, [Endpoint("udpin", "127.0.0.1", base + i) for i in range(N)],
+                    options=FlightOptions(time_scale=SCALE), out_dir=tmp_path / "run")
+    async with swarm:
+        result = await asyncio.wait_for(flight.run(), 180)
+    assert sorted({s.dialect.name for s in flight.sessions}) == ["ardupilot", "px4"]
+    assert result["success"] and result["collisions"] == 0 and result["wall_crashes"] == 0, result

@@ -115,6 +115,10 @@ class Control(_Model):
     duration_s: Positive = 160.0
     max_speed: Positive = 5.0
     max_accel: Positive = 8.0
+    # Hard floor under uβ: approach speed toward solid wall parts is limited so a UAV never
+    # closes within this distance of them. None = vehicle.width/2 + 0.4 m, capped at 90 % of
+    # the narrowest hole's half-width; 0 turns it off (the paper's pure potential field).
+    wall_keep_out: NonNegative | None = None
 
 
 class Safety(_Model):

@@ -39,6 +39,14 @@ def game_params(mission: Mission) -> GameParams:
     )
 
 
+def wall_keep_out(mission: Mission) -> float:
+    """Distance the wall barrier keeps UAV centres from solid wall parts (see mission.Control)."""
+    if mission.control.wall_keep_out is not None:
+        return mission.control.wall_keep_out
+    narrowest = min(h.width for h in mission.holes)
+    return min(mission.vehicle.width / 2 + 0.4, 0.9 * narrowest / 2)
+
+
 def make_controller(mission: Mission, *, algo: str = "dgf", n: int | None = None) -> Controller:
     """The controller a mission describes, for ``n`` UAVs (default: the mission's count)."""
     return Controller(
@@ -48,6 +56,7 @@ def make_controller(mission: Mission, *, algo: str = "dgf", n: int | None = None
         game=game_params(mission),
         algo=algo,
         dt=mission.control.dt,
+        wall_keep_out=wall_keep_out(mission),
     )
 
 

@@ -81,3 +81,20 @@ def test_simulation_is_deterministic_for_a_seed():
     b = run_sim(mission, seed=3, duration=40)
     for key in ("passed", "min_pair_distance_m", "steps", "per_hole"):
         assert a[key] == b[key]
+
+
+def test_a_hundred_uavs_do_not_push_the_front_ones_through_the_wall():
+    # Without the wall barrier (control.wall_keep_out: 0) the crowd behind pressed front UAVs
+    # through the bounded β spring: 8 wall crashes and 96/100 through in 600 s.
+    mission = load_mission(MISSIONS / "two_holes.yaml")
+    m = run_sim(mission, n=100, seed=0, duration=600)
+    assert m["success"], m
+    assert m["collisions"] == 0 and m["wall_crashes"] == 0 and m["max_hole_occupancy"] == 1
+
+
+def test_wall_barrier_can_be_turned_off_to_get_the_papers_pure_potential_field():
+    mission = load_mission(MISSIONS / "two_holes.yaml").with_overrides(**{"control.wall_keep_out": 0.0})
+    from dgf_mav.scenario import make_controller
+
+    assert make_controller(mission).wall_keep_out == 0.0
+    assert make_controller(load_mission(MISSIONS / "two_holes.yaml")).wall_keep_out == 1.4

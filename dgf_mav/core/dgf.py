@@ -74,7 +74,8 @@ class Controller:
     """DGF (``algo="dgf"``) or Olfati-Saber flocking toward the targets' centroid (``"flocking"``)."""
 
     def __init__(self, scene: Scene, n: int, *, flocking: FlockingParams = FlockingParams(),
-                 game: GameParams = GameParams(), algo: str = "dgf", dt: float = 0.05) -> None:
+                 game: GameParams = GameParams(), algo: str = "dgf", dt: float = 0.05,
+                 wall_keep_out: float = 0.0) -> None:
         if algo not in ("dgf", "flocking"):
             raise ValueError(f"unknown algorithm {algo!r} (use dgf or flocking)")
         self.scene = scene
@@ -83,6 +84,7 @@ class Controller:
         self.game = game
         self.algo = algo
         self.dt = dt
+        self.wall_keep_out = wall_keep_out  # > 0: hard floor under uβ (see Scene.wall_barrier)
         walls, holes = len(scene.walls), len(scene.holes)
         self.stage = np.zeros(n, dtype=np.int16)  # index of the next wall to cross
         self.hole = np.full(n, -1, dtype=np.int16)  # assigned hole on the stage's wall
@@ -137,6 +139,9 @@ class Controller:
         u_b = self.scene.beta_terms(q, p, self.params, s)
         u_g = self._gamma(q, p, heading)
         u = u_a + u_b + u_g
+        if self.wall_keep_out > 0:
+            u, _ = self.scene.wall_barrier(q, p, u, self.dt, keep_out=self.wall_keep_out,
+                                           zone=self.params.r_obstacle)
         u[~active] = 0.0
         self._prev_s = s
         self._prev_q = q.copy()

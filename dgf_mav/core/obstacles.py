@@ -168,3 +168,44 @@ class Scene:
         cons = (params.cp_beta * b)[..., None] * (p_hat - pn[:, None, :])
         u[near] = (grad + cons).sum(axis=1)
         return u
+
+    def wall_barrier(self, q: np.ndarray, p: np.ndarray, u: np.ndarray, dt: float, *, keep_out: float,
+                     zone: float, tau: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+        """Limit each UAV's approach speed toward solid wall parts so it never closes within
+        ``keep_out`` of them: approach speed after the step ≤ (distance − keep_out)/tau.
+
+        The β term is a bounded spring: a large crowd pressing from behind (seen at N=100)
+        can push the front UAVs through it. This filter is the hard floor under it, a
+        discrete control-barrier condition on the velocity the step will produce; it only
+        acts within ``zone`` of a wall and only removes the component toward the wall.
+        Returns the filtered ``u`` and a mask of the UAVs it changed.
+        """
+        changed = np.zeros(len(q), dtype=bool)
+        if len(self.seg_len) == 0 or len(q) == 0:
+            return u, changed
+        s = self.signed_distance(q)
+        near = np.flatnonzero((np.abs(s) < zone).any(axis=1))
+        if near.size == 0:
+            return u, changed
+        u = u.copy()
+        qn = q[near]
+        rel = qn[:, None, :] - self.seg_a[None]
+        t = np.clip(np.einsum("kmd,md->km", rel, self.seg_t), 0.0, self.seg_len[None])
+        proj = self.seg_a[None] + t[..., None] * self.seg_t[None]
+        diff = proj - qn[:, None, :]
+        dist = np.sqrt(np.einsum("kmd,kmd->km", diff, diff))
+        for m in range(len(self.seg_len)):
+            rows = np.flatnonzero(dist[:, m] < zone)
+            if rows.size == 0:
+                continue
+            idx = near[rows]
+            toward = diff[rows, m] / np.maximum(dist[rows, m], 1e-9)[:, None]
+            v_next = p[idx] + u[idx] * dt
+            approach = np.einsum("kd,kd->k", toward, v_next)
+            allowed = np.maximum(dist[rows, m] - keep_out, 0.0) / tau
+            excess = approach - allowed
+            hit = excess > 0
+            if hit.any():
+                u[idx[hit]] -= toward[hit] * (excess[hit] / dt)[:, None]
+                changed[idx[hit]] = True
+        return u, changed

@@ -64,3 +64,35 @@ def test_in_hole_and_opening_lookup():
     q = np.array([[0.5, -4.0], [0.5, 6.5], [2.0, 5.0], [0.0, 0.0]])
     assert scene.in_hole(q).tolist() == [0, 1, -1, -1]
     assert scene.signed_distance(np.array([[-3.0, 0.0]]))[0, 0] == pytest.approx(-3.0)
+
+
+def test_wall_barrier_keeps_a_pushed_uav_off_the_wall_but_lets_it_through_the_hole():
+    scene = Scene.build([((0, -50), (0, 50), [("H", (0, 0), 3.6)])], {"H": (20, 0)})
+    dt = 0.05
+    # A UAV 3 m before a solid part, flying at it at 3 m/s while something pushes it on at
+    # 20 m/s² (a crowd behind it): with the barrier it never closes within keep_out.
+    for start_east, expect_through in ((10.0, False), (0.0, True)):
+        q = np.array([[-3.0, start_east]])
+        p = np.array([[3.0, 0.0]])
+        closest = np.inf
+        for _ in range(200):
+            u = np.array([[20.0, 0.0]]) + scene.beta_terms(q, p, P)
+            u, _changed = scene.wall_barrier(q, p, u, dt, keep_out=1.4, zone=P.r_obstacle)
+            q = q + p * dt + 0.5 * u * dt * dt
+            p = p + u * dt
+            if not expect_through:
+                closest = min(closest, abs(q[0, 0]))
+        if expect_through:
+            assert q[0, 0] > 5.0  # straight through the middle of the 3.6 m hole
+        else:
+            assert q[0, 0] < 0 and closest > 1.3
+
+
+def test_wall_barrier_leaves_motion_along_and_away_from_the_wall_alone():
+    scene = Scene.build([((0, -50), (0, 50), [("H", (0, 0), 3.6)])], {"H": (20, 0)})
+    q = np.array([[-1.6, 20.0], [-1.0, -20.0]])
+    p = np.array([[0.0, 2.0], [-1.0, 0.0]])  # along the wall; moving away from it
+    u = np.array([[0.0, 1.0], [-2.0, 0.0]])
+    out, changed = scene.wall_barrier(q, p, u, 0.05, keep_out=1.4, zone=P.r_obstacle)
+    np.testing.assert_allclose(out, u)
+    assert not changed.any()

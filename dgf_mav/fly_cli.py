@@ -11,6 +11,7 @@ import argparse
 import asyncio
 import contextlib
 import importlib.util
+import os
 import signal
 import sys
 from pathlib import Path
@@ -62,7 +63,9 @@ def add_fly_parser(sub: argparse._SubParsersAction) -> None:
                    help="mission seconds per wall second (the vehicles must run at the same K)")
     p.add_argument("--mqtt", metavar="URL", help="publish state/events and take operator commands (mqtt://...)")
     p.add_argument("--out", type=Path, help="record directory (default runs/<mission>-<UTC time>/)")
-    p.add_argument("--signing-key", metavar="HEX", help="MAVLink 2 signing key, 64 hex digits")
+    p.add_argument("--signing-key", metavar="HEX", default=os.environ.get("DGF_MAV_SIGNING_KEY"),
+                   help="MAVLink 2 signing key, 64 hex digits (or set DGF_MAV_SIGNING_KEY, which "
+                        "keeps the key out of the process list)")
     p.add_argument("--land", action="store_true", help="land and disarm after the mission")
     p.add_argument("--ready-timeout", type=_positive_float, default=30.0, metavar="S",
                    help="seconds to wait for every vehicle to be ready (default 30)")

@@ -61,7 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default 1..N as PX4 SITL; repeat one to test sysid collisions)")
     p.add_argument("--watch-parent", type=int, metavar="PID",
                    help="exit when process PID is gone (the embedded mock must not outlive `dgf-mav fly`)")
-    p.add_argument("--signing-key", metavar="HEX", help="32-byte MAVLink 2 signing key, 64 hex digits")
+    p.add_argument("--signing-key", metavar="HEX", default=os.environ.get("MOCK_AUTOPILOT_SIGNING_KEY"),
+                   help="32-byte MAVLink 2 signing key, 64 hex digits (or set MOCK_AUTOPILOT_SIGNING_KEY, "
+                        "which keeps the key out of the process list)")
     p.add_argument("--seed", type=int, help="seed for loss/jitter and GPS noise")
     p.add_argument("--gps-noise", type=float, default=0.0, metavar="M", help="GPS-like wander, metres")
     p.add_argument("--lean", action="store_true", help="stream only HEARTBEAT, LOCAL_POSITION_NED and "

@@ -68,11 +68,12 @@ class EmbeddedSwarm:
             args += ["--loss", repr(self.loss)]
         if self.delay_ms:
             args += ["--delay", repr(self.delay_ms)]
-        if self.signing_key:
-            args += ["--signing-key", self.signing_key]
+        env = dict(os.environ)
+        if self.signing_key:  # through the environment: argv is visible to every user in ps
+            env["MOCK_AUTOPILOT_SIGNING_KEY"] = self.signing_key
         args += list(self.extra_args)
         self.process = await asyncio.create_subprocess_exec(
-            *args, stdin=asyncio.subprocess.DEVNULL, stdout=asyncio.subprocess.DEVNULL,
+            *args, env=env, stdin=asyncio.subprocess.DEVNULL, stdout=asyncio.subprocess.DEVNULL,
             stderr=asyncio.subprocess.PIPE, start_new_session=True)  # our Ctrl-C must not kill it first
         return self
 

@@ -43,8 +43,11 @@ def test_mutated_truncated_and_glued_frames_never_raise(k, flips, cut, junk) -> 
     for pos, value in flips:
         data[pos % len(data)] = value
     data = bytes(data[: max(1, cut % (len(data) + 1))]) + junk + _FRAMES[0]
-    for codec in _decoders():
-        codec.decode(data)
+    plain, signed = _decoders()
+    signed.decode(data)
+    # Whatever came before, the intact frame at the end is found (the decoder resynchronises).
+    tail = [m for m in plain.decode(data) if m.get_type() == "LOCAL_POSITION_NED" and m.time_boot_ms == 1000]
+    assert tail, data.hex()
 
 
 @settings(max_examples=300, deadline=None)

@@ -18,6 +18,8 @@ import sys
 import time
 from pathlib import Path
 
+from dgf_mav.link.ports import free_udp_block
+
 REPO = Path(__file__).resolve().parents[1]
 LPOS, GPI, HB = 32, 33, 0
 
@@ -69,29 +71,11 @@ def _receiver(base: int, count: int, seconds: float, warmup: float, out: "mp.Que
     out.put({"total": total, "counts": counts, "sim_s": sim, "wall_s": seconds})
 
 
-def _free_block(n: int) -> int:
-    import random
-
-    for _ in range(100):
-        base = random.randrange(20000, 60000 - n)
-        socks = []
-        try:
-            for k in range(n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", base + k))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free ports")
 
 
 def run(count: int, lean: bool, seconds: float, warmup: float = 4.0) -> dict:
-    base = _free_block(count)
-    local = _free_block(count)
+    base = free_udp_block(count)
+    local = free_udp_block(count)
     q: mp.Queue = mp.Queue()
     rx = mp.Process(target=_receiver, args=(base, count, seconds, warmup, q))
     rx.start()

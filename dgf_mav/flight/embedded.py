@@ -12,35 +12,14 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import os
-import random
 import signal
-import socket
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from dgf_mav.errors import LinkError
+from dgf_mav.link.ports import free_udp_block
 from dgf_mav.link.urls import Endpoint
-
-
-def _free_block(count: int, *, attempts: int = 50) -> int:
-    """A base port with ``2·count`` consecutive free UDP ports (ours, then the mock's)."""
-    rng = random.Random()
-    for _ in range(attempts):
-        base = rng.randrange(20000, 60000 - 2 * count)
-        socks = []
-        try:
-            for port in range(base, base + 2 * count):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise LinkError(f"no block of {2 * count} free UDP ports for the embedded mock swarm")
 
 
 @dataclass
@@ -60,7 +39,7 @@ class EmbeddedSwarm:
         return [Endpoint("udpin", "127.0.0.1", self.base_port + i) for i in range(self.count)]
 
     async def __aenter__(self) -> "EmbeddedSwarm":
-        self.base_port = _free_block(self.count)
+        self.base_port = free_udp_block(2 * self.count)  # ours, then the mock's
         args = [sys.executable, "-m", "mock_autopilot", "--count", str(self.count), "--spawn", str(self.mission_path),
                 "--base-port", str(self.base_port), "--local-port-base", str(self.base_port + self.count),
                 "--time-scale", repr(self.time_scale), "--watch-parent", str(os.getpid())]

@@ -21,9 +21,9 @@ SCALE = 4.0  # mission seconds per wall second: what two cores sustain for N=28 
 
 def free_udp_base(count: int) -> int:
     """A base port with 2·count consecutive free UDP ports on 127.0.0.1."""
-    from dgf_mav.flight.embedded import _free_block
+    from dgf_mav.link.ports import free_udp_block
 
-    return _free_block(count)
+    return free_udp_block(2 * count)
 
 
 def dgf_mav(*args: str, timeout: float = 240.0) -> subprocess.CompletedProcess:

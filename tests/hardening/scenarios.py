@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from dgf_mav.errors import LinkError
-from dgf_mav.flight.embedded import _free_block
+from dgf_mav.link.ports import free_udp_block
 from dgf_mav.ground import Flight, FlightOptions
 from dgf_mav.link.urls import Endpoint
 from dgf_mav.mission import load_mission
@@ -106,7 +106,7 @@ async def run_scenario(name: str, out_dir: Path, *, n: int = N, swarm_kwargs: di
     mission = load_mission(MISSION)
     if mission_overrides:
         mission = mission.with_overrides(**mission_overrides)
-    base = _free_block(n + 2)
+    base = free_udp_block(2 * (n + 2))
     swarm = MockSwarm(count=n, base_port=base, local_port_base=base + n, mission=mission, time_scale=SCALE,
                       **(swarm_kwargs or {}))
     rec = Recorder()

@@ -7,8 +7,6 @@ on conditions with generous timeouts instead of sleeping.
 from __future__ import annotations
 
 import asyncio
-import random
-import socket
 import time
 from collections import defaultdict
 from collections.abc import Callable
@@ -17,6 +15,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from dgf_mav.link.codec import DISABLED, MavCodec, SigningConfig
+from dgf_mav.link.ports import free_udp_block
 from mock_autopilot import BootTiming
 
 FAST_BOOT = BootTiming(telemetry=0.05, heartbeat=0.1, ready=0.3)
@@ -24,21 +23,7 @@ FAST_BOOT = BootTiming(telemetry=0.05, heartbeat=0.1, ready=0.3)
 
 def free_port_block(n: int) -> int:
     """First port of ``n`` consecutive UDP ports that are free now (in 20000-60000)."""
-    for _ in range(200):
-        base = random.randrange(20000, 60000 - n)
-        socks = []
-        try:
-            for k in range(n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", base + k))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free UDP port block")
+    return free_udp_block(n)
 
 
 @pytest.fixture

@@ -45,8 +45,14 @@ def test_mutated_truncated_and_glued_frames_never_raise(k, flips, cut, junk) -> 
     data = bytes(data[: max(1, cut % (len(data) + 1))]) + junk + _FRAMES[0]
     plain, signed = _decoders()
     signed.decode(data)
-    # Whatever came before, the intact frame at the end is found (the decoder resynchronises).
-    tail = [m for m in plain.decode(data) if m.get_type() == "LOCAL_POSITION_NED" and m.time_boot_ms == 1000]
+    decoded = plain.decode(data)
+    if data[0] == 0xFD and data[2] & 0x01:
+        # A truncated *signed* frame whose 13 signature bytes are taken from the next frame is
+        # a valid frame to a receiver that does not check signatures: the next frame is lost
+        # with it. Only a receiver with the key can tell (and the signed decoder drops both).
+        return
+    # Otherwise, whatever came before, the intact frame at the end is found (resynchronising).
+    tail = [m for m in decoded if m.get_type() == "LOCAL_POSITION_NED" and m.time_boot_ms == 1000]
     assert tail, data.hex()
 
 

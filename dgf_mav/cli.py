@@ -8,18 +8,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from datetime import datetime, timezone
 from pathlib import Path
 
 from dgf_mav import __version__
+from dgf_mav.cli_args import default_out_dir, positive_float, positive_int
 from dgf_mav.console import progress_reporter, summary_lines
 from dgf_mav.errors import DgfMavError, InputError
-
-
-def default_out_dir(mission_name: str) -> Path:
-    """``runs/<mission>-<UTC timestamp>/`` so repeated runs never overwrite each other."""
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-    return Path("runs") / f"{mission_name}-{stamp}"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -27,20 +21,6 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message}\n")
-
-
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    value = float(text)
-    if not value > 0 or value != value or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
-    return value
 
 
 def add_common(parser: argparse.ArgumentParser) -> None:
@@ -53,10 +33,10 @@ def add_sim_parser(sub: argparse._SubParsersAction) -> None:
                        "on ideal double integrators and write metrics.json and the record.")
     p.add_argument("mission", help="mission YAML file")
     p.add_argument("--algo", choices=("dgf", "flocking"), default="dgf")
-    p.add_argument("--n", type=_positive_int, help="override swarm.count")
+    p.add_argument("--n", type=positive_int, help="override swarm.count")
     p.add_argument("--seed", type=int, help="override swarm.spawn.seed")
-    p.add_argument("--decision-distance", type=_positive_float, help="override game.decision_distance (m)")
-    p.add_argument("--duration", type=_positive_float, help="override control.duration_s (s)")
+    p.add_argument("--decision-distance", type=positive_float, help="override game.decision_distance (m)")
+    p.add_argument("--duration", type=positive_float, help="override control.duration_s (s)")
     p.add_argument("--out", type=Path, help="record directory (default runs/<mission>-<UTC time>/)")
     add_common(p)
     p.set_defaults(func=run_sim_cmd)

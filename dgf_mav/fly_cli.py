@@ -17,27 +17,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from dgf_mav.cli_args import default_out_dir, positive_float, positive_int
 from dgf_mav.errors import InputError, LinkError
 from dgf_mav.ground import Flight, FlightOptions
 from dgf_mav.link.codec import SigningConfig
 from dgf_mav.link.urls import Endpoint, parse_urls
-
-
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
-    return value
 
 
 def _fraction(text: str) -> float:
@@ -58,8 +42,8 @@ def add_fly_parser(sub: argparse._SubParsersAction) -> None:
                    "tcp://HOST:PORT; may repeat; one endpoint per vehicle")
     p.add_argument("--sitl", action="store_true",
                    help="shortcut for PX4 SITL multi-vehicle: udpin://0.0.0.0:14540+i for i < N")
-    p.add_argument("--n", type=_positive_int, help="override swarm.count")
-    p.add_argument("--time-scale", type=_positive_float, default=1.0, metavar="K",
+    p.add_argument("--n", type=positive_int, help="override swarm.count")
+    p.add_argument("--time-scale", type=positive_float, default=1.0, metavar="K",
                    help="mission seconds per wall second (the vehicles must run at the same K)")
     p.add_argument("--mqtt", metavar="URL", help="publish state/events and take operator commands (mqtt://...)")
     p.add_argument("--out", type=Path, help="record directory (default runs/<mission>-<UTC time>/)")
@@ -67,10 +51,10 @@ def add_fly_parser(sub: argparse._SubParsersAction) -> None:
                    help="MAVLink 2 signing key, 64 hex digits (or set DGF_MAV_SIGNING_KEY, which "
                         "keeps the key out of the process list)")
     p.add_argument("--land", action="store_true", help="land and disarm after the mission")
-    p.add_argument("--ready-timeout", type=_positive_float, default=30.0, metavar="S",
+    p.add_argument("--ready-timeout", type=positive_float, default=30.0, metavar="S",
                    help="seconds to wait for every vehicle to be ready (default 30)")
     p.add_argument("--sysid", type=int, default=255, help="our MAVLink system id (default 255)")
-    p.add_argument("--telemetry-hz", type=_positive_float, default=50.0,
+    p.add_argument("--telemetry-hz", type=positive_float, default=50.0,
                    help="LOCAL_POSITION_NED rate to request (default 50)")
     p.add_argument("--predictor", choices=("model", "cv", "none"), default="model", help=argparse.SUPPRESS)
     p.add_argument("--no-predict", action="store_true", help=argparse.SUPPRESS)  # debug: show the failure
@@ -119,7 +103,6 @@ def run_fly(args: argparse.Namespace) -> int:
         except ValueError as err:
             raise InputError(f"--mqtt: {err}") from None
     endpoints = resolve_endpoints(args, mission, mission.swarm.count)
-    from dgf_mav.cli import default_out_dir
 
     out = args.out or default_out_dir(mission.name)
     options = FlightOptions(

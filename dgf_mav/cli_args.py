@@ -1,0 +1,37 @@
+"""Argument types and defaults shared by the subcommands (sim, fly, sweep, report).
+
+argparse turns an ``ArgumentTypeError`` into the one-line ``error: argument --x: ...`` with
+exit code 2, which is exactly the contract for bad input, so validation lives in these types.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+from datetime import datetime, timezone
+from pathlib import Path
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not value > 0 or math.isinf(value):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def default_out_dir(mission_name: str) -> Path:
+    """``runs/<mission>-<UTC timestamp>/`` so repeated runs never overwrite each other."""
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    return Path("runs") / f"{mission_name}-{stamp}"

@@ -4,10 +4,10 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+from dgf_mav.cli_args import default_out_dir, positive_float, positive_int
 from dgf_mav.errors import InputError
 
 
@@ -35,26 +35,6 @@ def run_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _workers(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
-    return value
-
-
-def _duration(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}") from None
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}")
-    return value
-
-
 def add_sweep_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sweep", help="many sims over a parameter grid (the paper's Fig. 5)",
                        description="Run the grid in parallel processes (or on a Dask cluster) and write "
@@ -66,8 +46,8 @@ def add_sweep_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--set", metavar="KEY=V1,V2", action="append", default=[],
                    help="any numeric mission field by dotted path, e.g. game.hole_trigger=8,10 (repeatable)")
     p.add_argument("--algo", choices=("dgf", "flocking"), default="dgf")
-    p.add_argument("--duration", type=_duration, help="override control.duration_s (s)")
-    p.add_argument("--workers", type=_workers, help="worker processes (default: CPU count)")
+    p.add_argument("--duration", type=positive_float, help="override control.duration_s (s)")
+    p.add_argument("--workers", type=positive_int, help="worker processes (default: CPU count)")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on an existing Dask cluster instead")
     p.add_argument("--records", action="store_true", help="keep every run's record under OUT/runs/")
     p.add_argument("--out", type=Path, help="output directory (default runs/sweep-<mission>-<UTC time>/)")
@@ -88,8 +68,7 @@ def run_sweep(args: argparse.Namespace) -> int:
     sets = [parse_set(text) for text in args.set]
     seeds = parse_seeds(args.seeds) if args.seeds else None
     grid = build_grid(mission, decision=decision, counts=counts, sets=sets, seeds=seeds)
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-    out = args.out or Path("runs") / f"sweep-{mission.name}-{stamp}"
+    out = args.out or default_out_dir(f"sweep-{mission.name}")
     workers = args.workers or os.cpu_count() or 1
     total = len(grid.points)
     where = args.scheduler or f"{min(workers, total)} worker process(es)"

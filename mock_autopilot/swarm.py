@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from dgf_mav.core.spawn import spawn_positions
+from dgf_mav.scenario import initial_positions
 from dgf_mav.errors import LinkError
 from dgf_mav.link.codec import DISABLED, MavCodec, SigningConfig
 from dgf_mav.mission import Mission, load_mission
@@ -120,10 +120,7 @@ class MockSwarm:
             mission = load_mission(mission)
         self.mission = mission
         if spawn is None and mission is not None:
-            sp = mission.swarm.spawn
-            spawn = spawn_positions(
-                count, center=sp.center, radius=sp.radius, min_spacing=sp.min_spacing, seed=sp.seed
-            )
+            spawn = initial_positions(mission, n=count)  # exactly where `sim` places them
         spawn_ne = line_spawn(count) if spawn is None else np.asarray(spawn, dtype=float).reshape(count, 2)
         if origin is None:
             origin = (mission.origin.lat, mission.origin.lon, mission.origin.alt) if mission else DEFAULT_ORIGIN

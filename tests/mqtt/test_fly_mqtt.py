@@ -59,7 +59,9 @@ async def test_fly_streams_state_and_events_and_obeys_pause_and_resume(broker: B
         await publish(broker.port, "dgf/two_holes/cmd", [b"pause"])
         await until(lambda: bool(events(sub, "pause")), 30, "pause event")
         # Holding: once paused, snapshots show every vehicle at (near) rest and the clock stopped.
-        await until(lambda: any(s["paused"] and all(abs(v["p"][0]) + abs(v["p"][1]) < 0.3 for v in s["vehicles"])
+        # Sample the drift only once the swarm has settled into the hold (vehicles that were
+        # moving at the pause brake over ~1 s; measuring during that made the check flaky).
+        await until(lambda: any(s["paused"] and all(abs(v["p"][0]) + abs(v["p"][1]) < 0.1 for v in s["vehicles"])
                                 for s in states(sub)), 30, "the swarm at rest while paused")
         still = [s for s in states(sub) if s["paused"]]
         await until(lambda: len([s for s in states(sub) if s["paused"]]) >= len(still) + 5, 30, "more paused states")

@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from dgf_mav.mission import load_mission  # noqa: E402
-from dgf_mav.scenario import initial_positions, make_controller  # noqa: E402
+from dgf_mav.mission.scenario import initial_positions, make_controller  # noqa: E402
 from dgf_mav.sim import run_sim  # noqa: E402
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from dgf_mav.flight.embedded import EmbeddedSwarm
 from dgf_mav.flight.status import StatusView
-from dgf_mav.ground import Flight, FlightOptions
+from dgf_mav.flight.flight import Flight, FlightOptions
 from dgf_mav.mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[1]

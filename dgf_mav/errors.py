@@ -1,4 +1,4 @@
-"""The product's one exception tree, mapped to exit codes in one place (:mod:`dgf_mav.cli`).
+"""The product's one exception tree, mapped to exit codes in one place (:mod:`dgf_mav.cli.main`).
 
 ::
 
@@ -6,11 +6,18 @@
     ├── InputError              bad input from the user: exit 2
     │   ├── MissionError        mission file invalid (names file and field)
     │   └── UrlError            a --connect / --mqtt URL that cannot be parsed
-    └── LinkError               MAVLink link failure: no heartbeat, lost vehicles: exit 3
+    ├── LinkError               MAVLink link failure: no heartbeat, lost vehicles: exit 3
+    │   ├── CommandError        a command refused or never acknowledged (carries id and result)
+    │   └── NotConnected        no heartbeat from a vehicle yet, so it cannot be addressed
+    └── InternalError           a flight task failed; the safe stop was made: exit 4
 
+Anything else that escapes is a bug, reported in one line and mapped to exit 4 too.
 Messages are one line and say what to fix; tracebacks are only shown with ``--debug``.
 """
 from __future__ import annotations
+
+__all__ = ["CommandError", "DgfMavError", "InputError", "InternalError", "LinkError", "MissionError",
+           "NotConnected", "UrlError"]
 
 
 class DgfMavError(Exception):
@@ -37,3 +44,22 @@ class LinkError(DgfMavError):
     """Vehicles did not answer, or were lost, over MAVLink."""
 
     exit_code = 3
+
+
+class CommandError(LinkError):
+    """A command was refused or never acknowledged."""
+
+    def __init__(self, message: str, *, command: int, result: int | None) -> None:
+        super().__init__(message)
+        self.command = command
+        self.result = result
+
+
+class NotConnected(LinkError):
+    """A vehicle has not sent a heartbeat yet, so there is no address to send to."""
+
+
+class InternalError(DgfMavError):
+    """A task of the flight failed (a bug or a broken dependency); the vehicles were stopped safely."""
+
+    exit_code = 4

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from dgf_mav.scenario import initial_positions
+from dgf_mav.mission.scenario import initial_positions
 from dgf_mav.errors import LinkError
 from dgf_mav.link.codec import DISABLED, MavCodec, SigningConfig
 from dgf_mav.mission import Mission, load_mission

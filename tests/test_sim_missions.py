@@ -1,7 +1,7 @@
 """DGF on the paper's missions and on geometries it was not tuned for (issue 2 acceptance).
 
 Every run is a real headless simulation (about a second each); assertions are the safety and
-success metrics of ALGORITHM.md, judged from positions by dgf_mav.metrics.
+success metrics of ALGORITHM.md, judged from positions by dgf_mav.analysis.metrics.
 """
 from pathlib import Path
 
@@ -94,7 +94,7 @@ def test_a_hundred_uavs_do_not_push_the_front_ones_through_the_wall():
 
 def test_wall_barrier_can_be_turned_off_to_get_the_papers_pure_potential_field():
     mission = load_mission(MISSIONS / "two_holes.yaml").with_overrides(**{"control.wall_keep_out": 0.0})
-    from dgf_mav.scenario import make_controller
+    from dgf_mav.mission.scenario import make_controller
 
     assert make_controller(mission).wall_keep_out == 0.0
     assert make_controller(load_mission(MISSIONS / "two_holes.yaml")).wall_keep_out == 1.4

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from dgf_mav.errors import LinkError
+from dgf_mav.errors import CommandError  # re-exported: callers catch it from here too
 
 RESULT_NAMES = {v.name.removeprefix("MAV_RESULT_"): k for k, v in mavlink.enums["MAV_RESULT"].items()}
 _RESULT_TEXT = {k: v.name.removeprefix("MAV_RESULT_") for k, v in mavlink.enums["MAV_RESULT"].items()}
@@ -33,15 +33,6 @@ def result_name(result: int) -> str:
 def command_name(command: int) -> str:
     entry = mavlink.enums["MAV_CMD"].get(command)
     return entry.name.removeprefix("MAV_CMD_") if entry else str(command)
-
-
-class CommandError(LinkError):
-    """A command was refused or never acknowledged."""
-
-    def __init__(self, message: str, *, command: int, result: int | None) -> None:
-        super().__init__(message)
-        self.command = command
-        self.result = result
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from dgf_mav.errors import NotConnected
 from dgf_mav.link.clock import ScaledClock
 from dgf_mav.link.codec import DISABLED, MavCodec, SigningConfig
 from dgf_mav.link.commands import CommandSender, RetryPolicy
@@ -346,7 +347,7 @@ class VehicleSession:
 
     async def command(self, command: int, *params: float, policy: RetryPolicy | None = None) -> int:
         if self.target is None:
-            raise RuntimeError("no heartbeat yet")
+            raise NotConnected("no heartbeat yet")
         return await self.commands.command(command, params, target_system=self.target[0],
                                            target_component=self.target[1], policy=policy)
 

@@ -14,7 +14,7 @@ Payloads are UTF-8 JSON objects (NaN/inf become null). Every state and event pay
 in ``events`` seq means events were dropped while the broker was unreachable, and a repeated
 seq is a QoS 1 redelivery (deduplicate on it). Everything else is the flight's own dict:
 
-state (the flight's snapshot, ``Flight._publish`` in :mod:`dgf_mav.ground`)::
+state (the flight's snapshot, ``Flight._publish`` in :mod:`dgf_mav.flight.flight`)::
 
     {"mission": "two_holes", "seq": 17, "t": 12.35, "phase": "dgf", "paused": false, "n": 8,
      "holes": ["A", "B"],

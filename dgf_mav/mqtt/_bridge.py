@@ -10,9 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import collections
-import json
 import logging
-import math
 import random
 import socket
 import time
@@ -21,8 +19,8 @@ from dataclasses import asdict, dataclass
 from typing import Any, AsyncIterator
 
 import aiomqtt
-import numpy as np
 
+from dgf_mav.jsonsafe import dumps
 from dgf_mav.mqtt._commands import BadCommand, parse_command
 from dgf_mav.mqtt._url import BrokerUrl, parse_broker_url
 
@@ -84,31 +82,8 @@ class BridgeStats:
         return {**asdict(self), "dropped": self.dropped}
 
 
-def _default(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, (set, frozenset, tuple)):
-        return list(value)
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
-
-
-def _finite(value: Any) -> Any:
-    """NaN/inf become null: MQTT dashboards parse strict JSON."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    if isinstance(value, np.ndarray) and value.dtype.kind == "f":
-        return _finite(value.tolist())
-    return value
-
-
 def encode(data: dict[str, Any]) -> bytes:
-    return json.dumps(_finite(data), default=_default, separators=(",", ":"), allow_nan=False).encode()
+    return dumps(data, compact=True).encode()
 
 
 def _describe(err: BaseException) -> str:

@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from dgf_mav.ground import Flight, FlightOptions
+from dgf_mav.flight.flight import Flight, FlightOptions
 from dgf_mav.link.urls import Endpoint
 from dgf_mav.mission import load_mission
 from mock_autopilot import BootTiming, MockSwarm

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from dgf_mav.ground import Flight, FlightOptions
+from dgf_mav.flight.flight import Flight, FlightOptions
 from dgf_mav.link.urls import Endpoint
 from dgf_mav.mission import load_mission
 from mock_autopilot.swarm import MockSwarm

@@ -21,7 +21,7 @@ import numpy as np
 
 from dgf_mav.errors import LinkError
 from dgf_mav.link.ports import free_udp_block
-from dgf_mav.ground import Flight, FlightOptions
+from dgf_mav.flight.flight import Flight, FlightOptions
 from dgf_mav.link.urls import Endpoint
 from dgf_mav.mission import load_mission
 from mock_autopilot.swarm import MockSwarm

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from dgf_mav.link.predictor import ConstantVelocityPredictor, NoPredictor, VelocityLagPredictor, make_predictor
+from dgf_mav.flight.predictor import ConstantVelocityPredictor, NoPredictor, VelocityLagPredictor, make_predictor
 
 
 def test_constant_velocity_extrapolates_by_each_vehicles_age() -> None:

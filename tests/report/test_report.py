@@ -9,9 +9,9 @@ from PIL import Image
 
 from dgf_mav.cli import main
 from dgf_mav.record import read_record
-from dgf_mav.report import FIGURES, write_report
-from dgf_mav.report.data import decimate, headline, make_view, nearest_distances
-from dgf_mav.report.figures import snapshot_rows
+from dgf_mav.analysis.report import FIGURES, write_report
+from dgf_mav.analysis.report.data import decimate, headline, make_view, nearest_distances
+from dgf_mav.analysis.report.figures import snapshot_rows
 from tests.report.conftest import synthetic_record
 
 # figsize (inches) x 110 dpi: a change here is a change users see

@@ -10,7 +10,7 @@ from PIL import Image
 from dgf_mav.cli import main
 from dgf_mav.errors import InputError
 from dgf_mav.mission import load_mission
-from dgf_mav.sweep import Grid, build_grid, parse_seeds, parse_set, parse_values, run_point, sweep
+from dgf_mav.sim.sweep import Grid, build_grid, parse_seeds, parse_set, parse_values, run_point, sweep
 from tests.report.conftest import TWO_HOLES
 
 METRICS = {"success", "n", "passed", "passage_time_s", "min_pair_distance_m", "collisions", "wall_crashes",

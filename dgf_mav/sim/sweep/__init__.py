@@ -9,9 +9,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from dgf_mav.sweep.grid import Grid, build_grid, parse_seeds, parse_set, parse_values
-from dgf_mav.sweep.output import plot_passage, write_table
-from dgf_mav.sweep.run import run_dask, run_local, run_point
+from dgf_mav.sim.sweep.grid import Grid, build_grid, parse_seeds, parse_set, parse_values
+from dgf_mav.sim.sweep.output import plot_passage, write_table
+from dgf_mav.sim.sweep.run import run_dask, run_local, run_point
 
 __all__ = ["Grid", "SweepResult", "build_grid", "parse_seeds", "parse_set", "parse_values", "run_point", "sweep"]
 

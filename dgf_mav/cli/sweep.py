@@ -1,4 +1,5 @@
-"""``dgf-mav report`` and ``dgf-mav sweep``: argument parsing only, the work is elsewhere."""
+"""``dgf-mav sweep``: many sims over a parameter grid (the paper's Fig. 5); the runs are in
+:mod:`dgf_mav.sim.sweep`, this module parses arguments and shows progress."""
 from __future__ import annotations
 
 import argparse
@@ -7,35 +8,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from dgf_mav.cli_args import default_out_dir, positive_float, positive_int
+from dgf_mav.cli.args import add_common, default_out_dir, positive_float, positive_int
 from dgf_mav.errors import InputError
 
 
-def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--quiet", action="store_true", help="only errors and the final summary")
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
-
-
-def add_report_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("report", help="figures from a sim or fly record",
-                       description="Draw trajectories, snapshots, speeds, control terms, distances and the "
-                       "hole timeline of a record directory (also a partial one).")
-    p.add_argument("record", metavar="DIR", type=Path, help="record directory (has samples.json)")
-    p.add_argument("--format", choices=("png", "svg", "pdf"), default="png")
-    p.add_argument("--out", type=Path, help="where to write the figures (default DIR/report/)")
-    _common(p)
-    p.set_defaults(func=run_report)
-
-
-def run_report(args: argparse.Namespace) -> int:
-    from dgf_mav.report import write_report
-
-    for path in write_report(args.record, fmt=args.format, out_dir=args.out):
-        print(path)
-    return 0
-
-
-def add_sweep_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sweep", help="many sims over a parameter grid (the paper's Fig. 5)",
                        description="Run the grid in parallel processes (or on a Dask cluster) and write "
                        "sweep.csv, sweep.json and passage_time.png.")
@@ -51,14 +28,14 @@ def add_sweep_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on an existing Dask cluster instead")
     p.add_argument("--records", action="store_true", help="keep every run's record under OUT/runs/")
     p.add_argument("--out", type=Path, help="output directory (default runs/sweep-<mission>-<UTC time>/)")
-    _common(p)
+    add_common(p)
     p.set_defaults(func=run_sweep)
 
 
 def run_sweep(args: argparse.Namespace) -> int:
-    from dgf_mav.console import is_tty
+    from dgf_mav.cli.console import is_tty
     from dgf_mav.mission import load_mission
-    from dgf_mav.sweep import build_grid, parse_seeds, parse_set, parse_values, sweep
+    from dgf_mav.sim.sweep import build_grid, parse_seeds, parse_set, parse_values, sweep
 
     mission = load_mission(args.mission)
     decision = parse_values(args.decision_distance, what="--decision-distance") if args.decision_distance else None

@@ -9,7 +9,7 @@ import numpy as np
 
 from dgf_mav.core import Controller, FlockingParams, GameParams, Scene
 from dgf_mav.core.spawn import spawn_positions
-from dgf_mav.mission import Mission
+from dgf_mav.mission.schema import Mission
 
 ALGORITHMS = ("dgf", "flocking")
 

@@ -21,20 +21,19 @@ assigned hole index, -1 none · ``through`` (N,) ?1 past the last wall · ``u_al
 """
 from __future__ import annotations
 
-import json
-import math
 import os
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 
-from dgf_mav.errors import InputError
+from dgf_mav.jsonsafe import dumps
 
 FORMAT = 1
+
+__all__ = ["FORMAT", "RecordWriter", "sample_dtype", "write_json"]
 
 
 def sample_dtype(n: int) -> np.dtype:
@@ -54,31 +53,10 @@ def sample_dtype(n: int) -> np.dtype:
     )
 
 
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
-
-
-def _clean(value: Any) -> Any:
-    """Replace non-finite floats by None so metrics.json stays strict JSON."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    return value
-
-
 def write_json(path: Path, data: Any) -> None:
     """Atomic JSON write: readers never see half a metrics.json."""
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(_clean(data), indent=2, default=_json_default) + "\n")
+    tmp.write_text(dumps(data, indent=2) + "\n")
     os.replace(tmp, path)
 
 
@@ -122,7 +100,7 @@ class RecordWriter:
         self._maybe_flush()
 
     def event(self, t: float, kind: str, **data: Any) -> None:
-        self._events.write(json.dumps({"t": round(float(t), 4), "kind": kind, **data}, default=_json_default) + "\n")
+        self._events.write(dumps({"t": round(float(t), 4), "kind": kind, **data}) + "\n")
         self._maybe_flush()
 
     def _maybe_flush(self) -> None:
@@ -144,56 +122,3 @@ class RecordWriter:
         self._events.close()
         if metrics is not None:
             write_json(self.dir / "metrics.json", metrics)
-
-
-@dataclass
-class Record:
-    """A record read back: arrays indexed [step, vehicle, ...]."""
-
-    dir: Path
-    mission: Any
-    hole_names: list[str]
-    samples: np.ndarray
-    events: list[dict[str, Any]]
-    metrics: dict[str, Any] | None
-    partial: bool  # no metrics.json, or a torn last row: the run did not close cleanly
-
-    def __getattr__(self, name: str) -> np.ndarray:
-        samples = self.__dict__.get("samples")
-        if samples is not None and samples.dtype.names and name in samples.dtype.names:
-            return samples[name]
-        raise AttributeError(name)
-
-    @property
-    def n(self) -> int:
-        return int(self.samples.dtype["q"].shape[0])
-
-
-def read_record(path: str | Path) -> Record:
-    """Open a record directory, tolerating a torn last row or event line (after ``kill -9``)."""
-    from dgf_mav.mission import parse_mission
-
-    root = Path(path)
-    meta_path = root / "samples.json"
-    if not meta_path.is_file():
-        raise InputError(f"{root}: not a dgf-mav record (no samples.json)")
-    meta = json.loads(meta_path.read_text())
-    n = int(meta["n"])
-    dtype = sample_dtype(n)
-    raw = (root / "samples.bin").read_bytes() if (root / "samples.bin").exists() else b""
-    rows = len(raw) // dtype.itemsize
-    torn = len(raw) % dtype.itemsize != 0
-    samples = np.frombuffer(raw[: rows * dtype.itemsize], dtype=dtype)
-    events: list[dict[str, Any]] = []
-    events_path = root / "events.jsonl"
-    if events_path.exists():
-        for line in events_path.read_text(encoding="utf-8", errors="replace").splitlines():
-            try:
-                events.append(json.loads(line))
-            except json.JSONDecodeError:
-                torn = True
-    metrics_path = root / "metrics.json"
-    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else None
-    mission = parse_mission(yaml.safe_load((root / "mission.yaml").read_text()), source=str(root / "mission.yaml"))
-    return Record(dir=root, mission=mission, hole_names=list(meta.get("hole_names", [])), samples=samples,
-                  events=events, metrics=metrics, partial=torn or metrics is None)

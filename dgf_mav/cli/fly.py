@@ -1,4 +1,4 @@
-"""``dgf-mav fly``: argument parsing and wiring for :class:`dgf_mav.ground.Flight`.
+"""``dgf-mav fly``: argument parsing and wiring for :class:`dgf_mav.flight.flight.Flight`.
 
 Where the vehicles come from, first match wins: ``--connect`` URLs, the mission's
 ``vehicles:`` list, else the embedded mock swarm (a child process on free ports). Signals:
@@ -17,9 +17,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from dgf_mav.cli_args import default_out_dir, positive_float, positive_int
+from dgf_mav.cli.args import add_common, default_out_dir, positive_float, positive_int
 from dgf_mav.errors import InputError, LinkError
-from dgf_mav.ground import Flight, FlightOptions
+from dgf_mav.flight.flight import Flight, FlightOptions
 from dgf_mav.link.codec import SigningConfig
 from dgf_mav.link.urls import Endpoint, parse_urls
 
@@ -31,7 +31,7 @@ def _fraction(text: str) -> float:
     return value
 
 
-def add_fly_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "fly", help="fly a mission over MAVLink (PX4/ArduPilot, SITL, or the bundled mock)",
         description="Fly a mission over MAVLink. With no --connect and no vehicles: in the mission, "
@@ -62,8 +62,7 @@ def add_fly_parser(sub: argparse._SubParsersAction) -> None:
     mock.add_argument("--mock-loss", type=_fraction, default=0.0, metavar="P", help="datagram loss, both ways")
     mock.add_argument("--mock-delay", type=float, default=0.0, metavar="MS",
                       help="added network delay each way, mission milliseconds (divided by --time-scale on the wire)")
-    p.add_argument("--quiet", action="store_true", help="only warnings, errors and the final summary")
-    p.add_argument("--debug", action="store_true", help="show tracebacks and every game event")
+    add_common(p)
     p.set_defaults(func=run_fly)
 
 
@@ -109,7 +108,7 @@ def run_fly(args: argparse.Namespace) -> int:
         time_scale=args.time_scale, predictor="none" if args.no_predict else args.predictor, sysid=args.sysid,
         signing=signing, ready_timeout_s=args.ready_timeout, land=args.land, position_hz=args.telemetry_hz)
     metrics = asyncio.run(_fly(args, mission, endpoints, options, out, mqtt_cls))
-    from dgf_mav.console import summary_lines
+    from dgf_mav.cli.console import summary_lines
 
     for line in summary_lines(metrics):
         print(line)

@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from dgf_mav.metrics import MetricsAccumulator
+from dgf_mav.analysis.metrics import MetricsAccumulator
 from dgf_mav.mission import Mission
 from dgf_mav.record import RecordWriter
-from dgf_mav.scenario import initial_positions, make_controller
+from dgf_mav.mission.scenario import initial_positions, make_controller
 
 ProgressFn = Callable[[float, float, int, int], None]  # (t, duration, passed, n)
 

@@ -13,8 +13,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from dgf_mav.errors import InputError
 from dgf_mav.record import read_record
-from dgf_mav.report.data import make_view
-from dgf_mav.report.figures import DPI, FIGURES
+from dgf_mav.analysis.report.data import make_view
+from dgf_mav.analysis.report.figures import DPI, FIGURES
 
 FORMATS = ("png", "svg", "pdf")
 

@@ -15,7 +15,7 @@ from scipy.spatial import cKDTree
 
 from dgf_mav.mission import Mission
 from dgf_mav.core.obstacles import IN_HOLE_DEPTH
-from dgf_mav.scenario import scene_for
+from dgf_mav.mission.scenario import scene_for
 
 WARMUP_S = 10.0  # spawn spacing (2.5 m) is below the lattice spacing; judge after the swarm forms
 DENSE_MAX = 96

@@ -10,6 +10,8 @@ import math
 from datetime import datetime, timezone
 from pathlib import Path
 
+__all__ = ["add_common", "default_out_dir", "positive_float", "positive_int"]
+
 
 def positive_int(text: str) -> int:
     try:
@@ -35,3 +37,9 @@ def default_out_dir(mission_name: str) -> Path:
     """``runs/<mission>-<UTC timestamp>/`` so repeated runs never overwrite each other."""
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     return Path("runs") / f"{mission_name}-{stamp}"
+
+
+def add_common(parser: argparse.ArgumentParser) -> None:
+    """``--quiet`` and ``--debug``, the same on every subcommand."""
+    parser.add_argument("--quiet", action="store_true", help="only errors and the final summary")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")

@@ -40,16 +40,16 @@ from dgf_mav.link.codec import DISABLED, SigningConfig
 from dgf_mav.link.commands import CommandError, RetryPolicy
 from dgf_mav.link.dialects import Mode
 from dgf_mav.link.frames import Geodetic, MissionFrame
-from dgf_mav.link.predictor import make_predictor
+from dgf_mav.flight.predictor import make_predictor
 from dgf_mav.link.session import VehicleSession
 from dgf_mav.link.telemetry import TelemetryTable
 from dgf_mav.link.tlog import TlogWriter
 from dgf_mav.link.transport import NetworkTransport, Transport
 from dgf_mav.link.urls import Endpoint
-from dgf_mav.metrics import MetricsAccumulator
+from dgf_mav.analysis.metrics import MetricsAccumulator
 from dgf_mav.mission import Mission
 from dgf_mav.record import RecordWriter
-from dgf_mav.scenario import make_controller
+from dgf_mav.mission.scenario import make_controller
 
 M = mavlink
 COMMANDS = ("pause", "resume", "abort", "land")
@@ -424,7 +424,7 @@ class Flight:
 
     @staticmethod
     async def _quietly(coro: Awaitable[Any]) -> None:
-        with contextlib.suppress(CommandError, RuntimeError):
+        with contextlib.suppress(LinkError):
             await coro
 
     # ---- phases ------------------------------------------------------------------------------
@@ -472,7 +472,7 @@ class Flight:
         async def hold(s: VehicleSession) -> None:
             try:
                 await s.set_mode(Mode.HOLD)
-            except (CommandError, RuntimeError) as err:
+            except LinkError as err:
                 self._event("hold_failed", uav=s.index, error=str(err))
                 return
             self.streaming[s.index] = False

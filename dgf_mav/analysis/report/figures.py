@@ -14,8 +14,8 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from dgf_mav.report.data import DELTA, STATE_NAMES, View, distances_from, headline, nearest_distances
-from dgf_mav.report.style import STATE_COLOURS, draw_mission, hole_colour, map_extent, map_limits, vehicle_colours
+from dgf_mav.analysis.report.data import DELTA, STATE_NAMES, View, distances_from, headline, nearest_distances
+from dgf_mav.analysis.report.style import STATE_COLOURS, draw_mission, hole_colour, map_extent, map_limits, vehicle_colours
 
 DPI = 110
 

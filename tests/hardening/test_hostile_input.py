@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from dgf_mav.ground import FlightOptions
+from dgf_mav.flight.flight import FlightOptions
 from dgf_mav.link.codec import MavCodec, SigningConfig
 from mock_autopilot.swarm import MockSwarm
 

@@ -28,6 +28,7 @@ SUBCOMMANDS = (
     "dgf_mav.cli.fly",
     "dgf_mav.cli.sweep",
     "dgf_mav.cli.report",
+    "dgf_mav.cli.view",
 )
 
 

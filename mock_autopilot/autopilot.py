@@ -69,6 +69,7 @@ class Vehicle:
         physics: SwarmPhysics,
         frames: Frames,
         profile: dict[int, float] = streams.FULL,
+        gcs_profile: dict[int, float] | None = None,
         boot: BootTiming = BootTiming(),
         params: ParamStore | None = None,
     ) -> None:
@@ -78,6 +79,8 @@ class Vehicle:
         self.physics = physics
         self.frames = frames
         self.profile = profile
+        self.gcs_profile = gcs_profile  # None: no ground-station link
+        self.link = 0  # the link the message being handled came in on (0 offboard, 1 GCS)
         self.boot = boot
         self.params = params or self.default_params(sysid)
         self.counters: Counter[str] = Counter()
@@ -104,11 +107,14 @@ class Vehicle:
         self.home_local = np.zeros(3)
         self.home_lla = tuple(float(c) for c in self.frames.spawn_lla[self.i])
         phase = (self.i * 0.37) % 1.0
-        self.schedule = streams.StreamSchedule(self.profile, start=now + self.boot.telemetry, phase=phase)
+        profiles = [self.profile] if self.gcs_profile is None else [self.profile, self.gcs_profile]
+        # One schedule per link: SET_MESSAGE_INTERVAL changes the link it arrives on (PX4 and ArduPilot alike).
+        self.schedules = [streams.StreamSchedule(p, start=now + self.boot.telemetry, phase=phase) for p in profiles]
         hb = M.MAVLINK_MSG_ID_HEARTBEAT
-        if hb in self.schedule.due:
-            self.schedule.due[hb] = now + self.boot.heartbeat
-            self.schedule.next_due = min(self.schedule.due.values())
+        for schedule in self.schedules:
+            if hb in schedule.due:
+                schedule.due[hb] = now + self.boot.heartbeat
+                schedule.next_due = min(schedule.due.values())
         self.next_update = now
         self.outbox: list[mavlink.MAVLink_message] = []
         self.reboot_requested = False
@@ -121,6 +127,15 @@ class Vehicle:
         ph.z_vel_max_dn[i] = p["MPC_Z_VEL_MAX_DN"]
 
     # ---------------------------------------------------------------- state helpers
+
+    @property
+    def schedule(self) -> streams.StreamSchedule:
+        """The stream schedule of the link being served (the offboard link outside a handler)."""
+        return self.schedules[self.link]
+
+    @property
+    def next_due(self) -> float:
+        return min(s.next_due for s in self.schedules)
 
     @property
     def armed(self) -> bool:
@@ -183,16 +198,23 @@ class Vehicle:
 
     # ---------------------------------------------------------------- periodic work
 
-    def poll(self, now: float) -> list[mavlink.MAVLink_message]:
-        """Everything due at ``now``: mode logic, failsafes and telemetry."""
+    def poll(self, now: float) -> list[list[mavlink.MAVLink_message]]:
+        """Everything due at ``now`` per link: mode logic, failsafes and telemetry.
+
+        Status texts go out on every link, as both autopilots broadcast them.
+        """
         if now >= self.next_update:
             self.update(now)
             self.next_update = now + UPDATE_PERIOD
-        out = self.outbox
+        texts = self.outbox
         self.outbox = []
-        if now >= self.schedule.next_due:
-            builders = streams.BUILDERS
-            out.extend(builders[msgid](self, now) for msgid in self.schedule.pop_due(now))
+        builders = streams.BUILDERS
+        out: list[list[mavlink.MAVLink_message]] = []
+        for schedule in self.schedules:
+            msgs = list(texts)
+            if now >= schedule.next_due:
+                msgs.extend(builders[msgid](self, now) for msgid in schedule.pop_due(now))
+            out.append(msgs)
         return out
 
     def update(self, now: float) -> None:
@@ -337,8 +359,17 @@ class Vehicle:
 
     # ---------------------------------------------------------------- inbound
 
-    def handle(self, msg: mavlink.MAVLink_message, now: float) -> list[mavlink.MAVLink_message]:
-        """React to one decoded message; returns the replies (sent back to the partner)."""
+    def handle(self, msg: mavlink.MAVLink_message, now: float, link: int = 0) -> list[mavlink.MAVLink_message]:
+        """React to one decoded message from ``link``; returns the replies (sent back on it)."""
+        if link >= len(self.schedules):
+            link = 0
+        self.link = link
+        try:
+            return self._handle(msg, now)
+        finally:
+            self.link = 0
+
+    def _handle(self, msg: mavlink.MAVLink_message, now: float) -> list[mavlink.MAVLink_message]:
         if not self.listening(now):
             self.counters["ignored_booting"] += 1
             return []

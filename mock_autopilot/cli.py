@@ -1,7 +1,7 @@
 """``mock-autopilot``: run a mock PX4 (or ArduCopter) swarm until SIGINT/SIGTERM.
 
 Thin on purpose: parse, validate into one-line errors (exit 2), start :class:`MockSwarm`,
-wait for a signal, close the sockets, exit 0.
+wait for a signal, close the sockets, exit 0. A port that cannot be bound exits 3.
 """
 from __future__ import annotations
 
@@ -13,14 +13,17 @@ import signal
 import sys
 from collections.abc import Sequence
 
-from dgf_mav.errors import DgfMavError, InputError
-from dgf_mav.link.codec import SigningConfig
-from dgf_mav.mission import load_mission
 from mock_autopilot.autopilot import BootTiming
+from mock_autopilot.errors import BadInput, MockError
 from mock_autopilot.firmware import firmwares_for
+from mock_autopilot.spawn import from_mission, load_positions
 from mock_autopilot.swarm import MockSwarm
+from mock_autopilot.wire import Signing
+
+__all__ = ["PROG", "build_parser", "main"]
 
 PROG = "mock-autopilot"
+InputError = BadInput
 
 
 class _Parser(argparse.ArgumentParser):
@@ -49,8 +52,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--count", type=int, help="number of vehicles (default: the mission's swarm.count, else 1)")
     p.add_argument("--base-port", type=int, default=14540, help="vehicle i sends to 127.0.0.1:BASE+i")
     p.add_argument("--local-port-base", type=int, default=14580, help="vehicle i binds LOCAL+i (PX4: 14580)")
-    p.add_argument("--spawn", metavar="MISSION", help="place vehicles at the mission's spawn points")
+    p.add_argument("--positions", metavar="FILE", help="spawn points: a JSON or YAML list of [north, east] "
+                   "metres in the mission frame, one per vehicle (with --origin)")
+    p.add_argument("--spawn", metavar="MISSION", help="place vehicles at a dgf-mav mission's spawn points "
+                   "(needs dgf-mav installed; --positions needs nothing)")
     p.add_argument("--origin", type=_origin, help="LAT,LON,ALT of the mission frame origin")
+    p.add_argument("--gcs-port", type=int, default=14550, metavar="PORT",
+                   help="each vehicle also streams to a ground station on GCS-HOST:PORT, as PX4 SITL "
+                        "(default 14550)")
+    p.add_argument("--gcs-host", default="127.0.0.1", help="ground station host (default 127.0.0.1)")
+    p.add_argument("--gcs-local-port-base", type=int, default=18570, metavar="PORT",
+                   help="vehicle i's GCS link binds PORT+i (PX4: 18570); 0 picks free ports")
+    p.add_argument("--no-gcs", action="store_true", help="no ground-station link")
     p.add_argument("--time-scale", type=float, default=1.0, help="simulated seconds per wall second")
     p.add_argument("--loss", type=float, default=0.0, help="drop probability per datagram, both ways")
     p.add_argument("--delay", type=float, default=0.0, metavar="MS", help="added latency per datagram")
@@ -73,9 +86,26 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _placement(args: argparse.Namespace) -> tuple[object, tuple[float, float, float] | None, int]:
+    """Spawn points, origin and count from --positions or --spawn (and --count, --origin)."""
+    if args.positions and args.spawn:
+        raise InputError("give --positions FILE or --spawn MISSION, not both")
+    if args.positions:
+        spawn = load_positions(args.positions)
+        count = args.count if args.count is not None else len(spawn)
+        if len(spawn) != count:
+            raise InputError(f"--positions {args.positions}: {len(spawn)} positions for {count} vehicles")
+        return spawn, args.origin, count
+    if args.spawn:
+        spawn, origin, count = from_mission(args.spawn, args.count)
+        return spawn, args.origin or origin, count
+    return None, args.origin, args.count if args.count is not None else 1
+
+
 def _swarm_from_args(args: argparse.Namespace) -> MockSwarm:
-    mission = load_mission(args.spawn) if args.spawn else None
-    count = args.count if args.count is not None else (mission.swarm.count if mission else 1)
+    if args.count is not None and args.count < 1:
+        raise InputError(f"--count must be at least 1, got {args.count}")
+    spawn, origin, count = _placement(args)
     if count < 1:
         raise InputError(f"--count must be at least 1, got {count}")
     if not args.time_scale > 0:
@@ -97,6 +127,12 @@ def _swarm_from_args(args: argparse.Namespace) -> MockSwarm:
     for name, base in (("--base-port", args.base_port), ("--local-port-base", args.local_port_base)):
         if not (1 <= base and base + count - 1 <= 65535):
             raise InputError(f"{name} {base} leaves no room for {count} vehicles")
+    if not args.no_gcs:
+        if not 1 <= args.gcs_port <= 65535:
+            raise InputError(f"--gcs-port must be in 1-65535, got {args.gcs_port}")
+        base = args.gcs_local_port_base
+        if base and not (1 <= base and base + count - 1 <= 65535):
+            raise InputError(f"--gcs-local-port-base {base} leaves no room for {count} vehicles")
     names = [part.strip().lower() for part in args.autopilot.split(",")]
     autopilot = names[0] if len(names) == 1 else names
     try:
@@ -112,15 +148,15 @@ def _swarm_from_args(args: argparse.Namespace) -> MockSwarm:
         boot = BootTiming(telemetry=min(base.telemetry, args.boot_delay), heartbeat=min(base.heartbeat, args.boot_delay),
                           ready=args.boot_delay)
     try:
-        signing = SigningConfig.from_hex(args.signing_key)
+        signing = Signing.from_hex(args.signing_key)
     except ValueError as err:
         raise InputError(f"--signing-key: {err}") from None
     return MockSwarm(
         count=count,
         base_port=args.base_port,
         local_port_base=args.local_port_base,
-        mission=mission,
-        origin=args.origin,
+        spawn=spawn,
+        origin=origin,
         time_scale=args.time_scale,
         loss=args.loss,
         delay_ms=args.delay,
@@ -134,6 +170,9 @@ def _swarm_from_args(args: argparse.Namespace) -> MockSwarm:
         partner=args.partner,
         autopilot=autopilot,
         boot=boot,
+        gcs_port=None if args.no_gcs else args.gcs_port,
+        gcs_host=args.gcs_host,
+        gcs_local_port_base=args.gcs_local_port_base,
     )
 
 
@@ -175,7 +214,9 @@ async def _serve(swarm: MockSwarm, watch_parent: int | None = None) -> None:
             f"{PROG}: {n} vehicle(s), sysid 1-{n}, UDP {swarm.host}:{swarm.local_port_base}-"
             f"{swarm.local_port_base + n - 1} -> {swarm.remote_host}:{swarm.base_port}-"
             f"{swarm.base_port + n - 1}, time scale {swarm.time_scale:g}, "
-            f"autopilot {'/'.join(sorted({fw.name for fw in swarm.firmwares}))}",
+            f"autopilot {'/'.join(sorted({fw.name for fw in swarm.firmwares}))}"
+            + (f", GCS link -> {swarm.gcs_host}:{swarm.gcs_port}" if swarm.gcs_port is not None else "")
+            + (f" ({swarm.gcs_fallbacks} GCS port(s) taken: free ones used)" if swarm.gcs_fallbacks else ""),
             flush=True,
         )
         await stop.wait()
@@ -191,7 +232,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         swarm = _swarm_from_args(args)
         asyncio.run(_serve(swarm, args.watch_parent))
-    except DgfMavError as err:
+    except MockError as err:
         print(f"{PROG}: error: {err}", file=sys.stderr)
         return err.exit_code
     except ValueError as err:

@@ -18,11 +18,12 @@ class Firmware:
     vehicle: type[Vehicle]
     boot: BootTiming  # used when the swarm is given none
     streams: dict[int, float] | None  # what it sends unasked; None = the swarm's profile (full/lean)
+    gcs_streams: dict[int, float] | None = None  # the same on the GCS link; None = PX4's normal set
 
 
 FIRMWARES: dict[str, Firmware] = {
     "px4": Firmware("px4", Vehicle, BootTiming(), None),
-    "ardupilot": Firmware("ardupilot", ArduCopter, ARDUCOPTER_BOOT, QUIET),
+    "ardupilot": Firmware("ardupilot", ArduCopter, ARDUCOPTER_BOOT, QUIET, QUIET),
 }
 
 

@@ -1,10 +1,14 @@
 """Swarm-wide multicopter point-mass physics: one numpy step moves every vehicle.
 
-Why a double integrator with a first-order velocity loop and not a rigid-body model: the ground
-controller only sees PX4's *closed* position/velocity loop, which behaves like "velocity follows
-the setpoint with a ~0.2 s lag, within acceleration and speed limits". Reproducing that is
-enough to make the controller's gains meaningful, and vectorising it over all vehicles keeps
-200 vehicles at 200 Hz well under a millisecond per step.
+Why a point mass with an identified velocity response and not a rigid-body model: the ground
+controller only sees the autopilot's *closed* position/velocity loop. That loop was measured
+on real PX4 SIH and ArduCopter SITL (``dgf-mav identify``) and is reproduced here per vehicle
+from its response profile (:mod:`mock_autopilot.response`): the velocity target reaches the
+loop after a dead time, passes an optional shaping lag, and feeds a fast first-order mode
+(rate-limited to the acceleration limit, plus the acceleration feed-forward times its gain)
+and a slow mode in parallel; velocity is their sum. PX4's 15 % shortfall and its slow tail
+after a stop are that slow mode. The vertical axis is a first-order lag. Vectorised over all
+vehicles, 200 vehicles at 200 Hz stay well under a millisecond per step.
 
 Frame: each vehicle's own local NED about its spawn point, ground at z = 0 (z down).
 All per-vehicle quantities are rows of arrays indexed by vehicle; the autopilot writes the
@@ -15,6 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from mock_autopilot.response import IDEAL, Response
 
 GRAVITY = 9.80665
 
@@ -47,7 +53,6 @@ class Limits:
     acc_down_max: float = 3.0  # MPC_ACC_DOWN_MAX
     xy_p: float = 0.95  # MPC_XY_P
     z_p: float = 1.0  # MPC_Z_P
-    vel_tau: float = 0.2  # first-order velocity-loop time constant, seconds
     yaw_rate_max: float = np.deg2rad(200.0)  # MPC_YAWRAUTO_MAX-ish
     spool_up_s: float = 1.0  # COM_SPOOLUP_TIME: no lift right after arming
     land_detect_s: float = 1.0  # time on the ground, still, before "landed" is declared
@@ -56,7 +61,7 @@ class Limits:
 class SwarmPhysics:
     """State and command arrays for ``n`` vehicles, stepped together."""
 
-    def __init__(self, n: int, *, limits: Limits = Limits()) -> None:
+    def __init__(self, n: int, *, limits: Limits = Limits(), rate: float = 200.0) -> None:
         self.n = n
         self.limits = limits
         self.pos = np.zeros((n, 3))
@@ -83,11 +88,50 @@ class SwarmPhysics:
         self.landed = np.ones(n, dtype=bool)
         self.ground_since = np.zeros(n)
         self.time = 0.0
+        # Velocity response per vehicle (set_response); the delay line holds past targets.
+        self.rate = rate
+        self._delay_len = int(np.ceil(0.5 * rate)) + 2
+        self._line_v = np.zeros((self._delay_len, n, 3))
+        self._line_a = np.zeros((self._delay_len, n, 3))
+        self._line_k = 0
+        self.delay_steps = np.zeros(n, dtype=np.int64)
+        self.shaping_tau = np.zeros(n)
+        self.fast_tau = np.zeros(n)
+        self.fast_gain = np.zeros(n)
+        self.slow_tau = np.ones(n)
+        self.slow_gain = np.zeros(n)
+        self.ff_gain = np.zeros(n)
+        self.accel_max = np.full(n, limits.acc_hor_max)  # identified; the parameter may only lower it
+        self.z_tau = np.ones(n)
+        self.z_gain = np.ones(n)
+        self.shaped = np.zeros((n, 2))  # the shaped horizontal target
+        self.fast = np.zeros((n, 2))  # fast-mode velocity; self.vel[:, :2] = fast + slow
+        self.slow = np.zeros((n, 2))
+        self.responses: list[Response] = [IDEAL] * n
+        for i in range(n):
+            self.set_response(i, IDEAL)
+
+    def set_response(self, i: int, r: Response) -> None:
+        """Vehicle ``i`` follows response profile ``r`` (its acceleration limit included)."""
+        self.responses[i] = r
+        self.delay_steps[i] = min(int(round(r.delay * self.rate)), self._delay_len - 1)
+        self.shaping_tau[i] = r.shaping_tau
+        self.fast_tau[i] = r.fast_tau
+        self.fast_gain[i] = r.fast_gain
+        self.slow_tau[i] = r.slow_tau
+        self.slow_gain[i] = r.slow_gain
+        self.ff_gain[i] = r.ff_gain
+        self.accel_max[i] = r.accel_max
+        self.z_tau[i] = r.z_tau
+        self.z_gain[i] = r.z_gain
 
     def reset(self, i: int) -> None:
         """Put vehicle ``i`` back on the ground at its origin, disarmed (reboot)."""
-        for arr in (self.pos, self.vel, self.acc, self.pos_sp, self.vel_sp, self.acc_sp):
+        for arr in (self.pos, self.vel, self.acc, self.pos_sp, self.vel_sp, self.acc_sp, self.shaped, self.fast,
+                    self.slow):
             arr[i] = 0.0
+        self._line_v[:, i] = 0.0
+        self._line_a[:, i] = 0.0
         self.axis_mode[i] = AXIS_HOLD
         self.yaw[i] = self.yaw_rate[i] = self.yaw_sp[i] = self.yaw_rate_sp[i] = 0.0
         self.yaw_mode[i] = YAW_HOLD
@@ -115,13 +159,22 @@ class SwarmPhysics:
         v_target[:, 0] *= scale
         v_target[:, 1] *= scale
         v_target[:, 2] = np.clip(v_target[:, 2], -self.z_vel_max_up, self.z_vel_max_dn)
-        # Inner loop: first-order tracking plus feed-forward; accel-only axes take acc_sp.
+        # Inner loop, as identified: targets and feed-forward reach it after each vehicle's delay.
         ff = np.where((mode == AXIS_VELOCITY) | (mode == AXIS_ACCEL), self.acc_sp, 0.0)
-        a = np.where(mode == AXIS_ACCEL, ff, (v_target - vel) / lim.vel_tau + ff)
-        ah = np.hypot(a[:, 0], a[:, 1])
-        scale = np.minimum(1.0, self.acc_hor_max / np.maximum(ah, 1e-9))
-        a[:, 0] *= scale
-        a[:, 1] *= scale
+        v_target, ff = self._delayed(v_target, ff)
+        accel_only = mode == AXIS_ACCEL
+        k_sh = np.where(self.shaping_tau > 1e-6, 1.0 - np.exp(-dt / np.maximum(self.shaping_tau, 1e-6)), 1.0)
+        self.shaped += (v_target[:, :2] - self.shaped) * k_sh[:, None]
+        a_fast = (self.fast_gain[:, None] * self.shaped - self.fast) / self.fast_tau[:, None] \
+            + self.ff_gain[:, None] * ff[:, :2]
+        ah = np.hypot(a_fast[:, 0], a_fast[:, 1])
+        a_lim = np.minimum(self.accel_max, self.acc_hor_max)
+        a_fast *= np.minimum(1.0, a_lim / np.maximum(ah, 1e-9))[:, None]
+        d_slow = (self.slow_gain[:, None] * self.shaped - self.slow) * (1.0 - np.exp(-dt / self.slow_tau))[:, None]
+        a = np.empty((self.n, 3))
+        a[:, :2] = a_fast + d_slow / dt
+        a[:, 2] = (self.z_gain * v_target[:, 2] - vel[:, 2]) / self.z_tau + ff[:, 2]
+        a = np.where(accel_only, ff, a)
         a[:, 2] = np.clip(a[:, 2], -lim.acc_up_max, lim.acc_down_max)
         # No lift: disarmed, spooling up, or landed and not asked to climb.
         spooling = (self.time - self.armed_at) < lim.spool_up_s
@@ -132,6 +185,11 @@ class SwarmPhysics:
         a[airborne_unpowered] = (0.0, 0.0, GRAVITY)  # disarmed in the air: it falls
         vel += a * dt
         vel[grounded & ~airborne_unpowered] = 0.0
+        # The modes follow the velocity actually flown (ground, falling, accel-only axes).
+        self.slow += np.where(grounded[:, None] | accel_only[:, :2], 0.0, d_slow)
+        self.slow[grounded] = 0.0
+        self.fast = vel[:, :2] - self.slow
+        self.shaped[grounded] = 0.0
         pos += vel * dt
         # Ground contact at z = 0 (the spawn ground level).
         below = pos[:, 2] >= 0.0
@@ -154,6 +212,16 @@ class SwarmPhysics:
         self.yaw_rate = rate
         self.yaw = (self.yaw + rate * dt + np.pi) % (2 * np.pi) - np.pi
         self.time += dt
+
+    def _delayed(self, v_target: np.ndarray, ff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Push this step's targets into the delay line; read each vehicle's delayed ones."""
+        k = self._line_k
+        self._line_v[k] = v_target
+        self._line_a[k] = ff
+        self._line_k = (k + 1) % self._delay_len
+        rows = (k - self.delay_steps) % self._delay_len
+        cols = np.arange(self.n)
+        return self._line_v[rows, cols], self._line_a[rows, cols]
 
     def attitude(self, i: int) -> tuple[float, float, float]:
         """(roll, pitch, yaw) radians implied by the horizontal acceleration (small-tilt)."""

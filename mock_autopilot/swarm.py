@@ -1,19 +1,23 @@
-"""N mock PX4 vehicles in one asyncio process: sockets, the shared clock, fault injection.
+"""N mock vehicles in one asyncio process: sockets, the shared clock, fault injection.
 
 Why one swarm-wide tick instead of a task per vehicle: 200 vehicles × ~20 streams as separate
 asyncio timers cost more in scheduling than in work. One loop steps the vectorised physics at
 a fixed simulated rate, then asks each vehicle for what is due (a single comparison when
 nothing is). Sockets follow PX4 SITL: vehicle i binds ``local_port_base + i`` and sends to
-``remote_host:base_port + i``.
+``remote_host:base_port + i`` (the offboard link, where faults are injected). With
+``gcs_port`` set, each vehicle also has a ground-station link as PX4 SITL does: it binds
+``gcs_local_port_base + i`` (0: any free port) and sends its GCS stream set to
+``gcs_host:gcs_port``, so one QGroundControl or MAVProxy there sees the whole swarm.
 
 Partner address, as PX4's mavlink_receiver does it for a link whose configured partner is
 localhost: the first datagram received fixes the partner to its sender, once
 (``partner="first"``). ``partner="last"`` follows every new sender instead (handy when several
-clients take turns in a test).
+clients take turns in a test). The GCS link always answers whoever spoke last.
 """
 from __future__ import annotations
 
 import asyncio
+import errno
 import math
 import time
 from collections import Counter
@@ -24,18 +28,36 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from dgf_mav.mission.scenario import initial_positions
-from dgf_mav.errors import LinkError
-from dgf_mav.link.codec import DISABLED, MavCodec, SigningConfig
-from dgf_mav.mission import Mission, load_mission
 from mock_autopilot import streams
 from mock_autopilot.autopilot import BootTiming, Vehicle
+from mock_autopilot.errors import BindError
 from mock_autopilot.faults import FaultInjector
 from mock_autopilot.firmware import firmwares_for
 from mock_autopilot.frames import DEFAULT_ORIGIN, Frames
 from mock_autopilot.physics import SwarmPhysics
+from mock_autopilot.spawn import from_mission, line_spawn
+from mock_autopilot.wire import Signing, Wire
+
+__all__ = ["MockSwarm", "VehicleState", "as_signing", "line_spawn"]
 
 Address = tuple[str, int]
+OFFBOARD, GCS = 0, 1  # link indices of a vehicle
+
+
+def as_signing(value: object) -> Signing:
+    """Signing from a hex key, raw key bytes, ``None``, or any object with ``key`` (and ``link_id``)."""
+    if value is None:
+        return Signing()
+    if isinstance(value, Signing):
+        return value
+    if isinstance(value, str):
+        return Signing.from_hex(value)
+    if isinstance(value, (bytes, bytearray)):
+        return Signing(key=bytes(value))
+    key = getattr(value, "key", None)
+    if key is not None and not isinstance(key, (bytes, bytearray)):
+        raise ValueError("signing key must be bytes")
+    return Signing(key=bytes(key) if key is not None else None, link_id=int(getattr(value, "link_id", 0)))
 
 
 @dataclass(frozen=True)
@@ -55,23 +77,20 @@ class VehicleState:
 
 
 class _Endpoint(asyncio.DatagramProtocol):
-    def __init__(self, swarm: "MockSwarm", i: int) -> None:
+    def __init__(self, swarm: "MockSwarm", i: int, link: int = OFFBOARD) -> None:
         self.swarm = swarm
         self.i = i
+        self.link = link
 
     def datagram_received(self, data: bytes, addr: Address) -> None:  # type: ignore[override]
-        self.swarm._inbound(self.i, data, addr)
+        if self.link == OFFBOARD:
+            self.swarm._inbound(self.i, data, addr)
+        else:
+            self.swarm._gcs_inbound(self.i, data, addr)
 
     def error_received(self, exc: Exception) -> None:
         # ICMP port unreachable while nobody listens yet: normal for UDP telemetry.
         self.swarm.counters["socket_errors"] += 1
-
-
-def line_spawn(count: int, spacing: float = 6.0) -> np.ndarray:
-    """Default placement without a mission: a row along east, ``spacing`` metres apart."""
-    spawn = np.zeros((count, 2))
-    spawn[:, 1] = np.arange(count) * spacing
-    return spawn
 
 
 class MockSwarm:
@@ -85,7 +104,7 @@ class MockSwarm:
         local_port_base: int = 14580,
         host: str = "127.0.0.1",
         remote_host: str = "127.0.0.1",
-        mission: Mission | str | Path | None = None,
+        mission: object | str | Path | None = None,
         spawn: np.ndarray | Sequence[Sequence[float]] | None = None,
         origin: tuple[float, float, float] | None = None,
         time_scale: float = 1.0,
@@ -94,7 +113,7 @@ class MockSwarm:
         jitter_ms: float = 0.0,
         duplicate: float = 0.0,
         sysids: Sequence[int] | None = None,
-        signing: SigningConfig | str | None = None,
+        signing: object = None,
         seed: int | None = None,
         profile: str | dict[int, float] = "full",
         boot: BootTiming | None = None,
@@ -102,6 +121,9 @@ class MockSwarm:
         physics_rate: float = 200.0,
         partner: str = "first",
         autopilot: str | Sequence[str] = "px4",
+        gcs_port: int | None = None,
+        gcs_host: str = "127.0.0.1",
+        gcs_local_port_base: int = 18570,
     ) -> None:
         if count < 1:
             raise ValueError("count must be at least 1")
@@ -116,14 +138,21 @@ class MockSwarm:
         for port in (base_port, base_port + count - 1, local_port_base, local_port_base + count - 1):
             if not 1 <= port <= 65535:
                 raise ValueError(f"port {port} out of range for {count} vehicles")
-        if isinstance(mission, (str, Path)):
-            mission = load_mission(mission)
-        self.mission = mission
-        if spawn is None and mission is not None:
-            spawn = initial_positions(mission, n=count)  # exactly where `sim` places them
-        spawn_ne = line_spawn(count) if spawn is None else np.asarray(spawn, dtype=float).reshape(count, 2)
+        if gcs_port is not None:
+            if not 1 <= gcs_port <= 65535:
+                raise ValueError(f"GCS port {gcs_port} out of range")
+            if gcs_local_port_base and not (1 <= gcs_local_port_base and gcs_local_port_base + count - 1 <= 65535):
+                raise ValueError(f"GCS local port base {gcs_local_port_base} leaves no room for {count} vehicles")
+        if mission is not None:
+            # Convenience for dgf-mav users: its spawn points (exactly where `sim` places them).
+            mission_spawn, mission_origin, _n = from_mission(mission, count)
+            spawn = mission_spawn if spawn is None else spawn
+            origin = mission_origin if origin is None else origin
+        spawn_ne = line_spawn(count) if spawn is None else np.asarray(spawn, dtype=float)
+        if spawn_ne.shape != (count, 2):
+            raise ValueError(f"spawn needs {count} [north, east] pairs, got shape {spawn_ne.shape}")
         if origin is None:
-            origin = (mission.origin.lat, mission.origin.lon, mission.origin.alt) if mission else DEFAULT_ORIGIN
+            origin = DEFAULT_ORIGIN
         self.count = count
         self.base_port = base_port
         self.local_port_base = local_port_base
@@ -131,7 +160,10 @@ class MockSwarm:
         self.remote_host = remote_host
         self.time_scale = float(time_scale)
         self.dt = 1.0 / physics_rate
-        self.signing = SigningConfig.from_hex(signing) if isinstance(signing, str) else (signing or DISABLED)
+        self.signing = as_signing(signing)
+        self.gcs_port = gcs_port
+        self.gcs_host = gcs_host
+        self.gcs_local_port_base = gcs_local_port_base
         self.profile = streams.PROFILES[profile] if isinstance(profile, str) else profile
         self.firmwares = firmwares_for(autopilot, count)  # PX4 unless asked; may be mixed
         self.boot = boot
@@ -151,24 +183,38 @@ class MockSwarm:
         self.vehicles: list[Vehicle] = [
             fw.vehicle(i, sysid=self.sysids[i], physics=self.physics, frames=self.frames,
                        profile=self.profile if fw.streams is None else fw.streams,
+                       gcs_profile=None if gcs_port is None else self._gcs_profile(fw, profile),
                        boot=fw.boot if boot is None else boot)
             for i, fw in enumerate(self.firmwares)
         ]
         self.codecs = [self._codec(i) for i in range(count)]
+        self.gcs_codecs = [self._codec(i) for i in range(count)] if gcs_port is not None else []
         self.alive = [True] * count
         self.partners: list[Address] = [(remote_host, base_port + i) for i in range(count)]
+        self.gcs_partners: list[Address] = [(gcs_host, gcs_port or 0)] * count
+        self.gcs_fallbacks = 0  # GCS links that found their PX4-style port taken and bound a free one
+        self.gcs_tx = [0] * count
+        self.gcs_rx = [0] * count
         self._latched = [False] * count
         self.counters: Counter[str] = Counter()
         self.tx = [0] * count
         self.rx = [0] * count
         self._transports: list[asyncio.DatagramTransport] = []
+        self._gcs_transports: list[asyncio.DatagramTransport] = []
         self._task: asyncio.Task | None = None
         self._wall0 = 0.0
         self._sim0 = 0.0
         self.max_lag = 0.0  # worst simulated-time lag behind the wall clock × time_scale
 
-    def _codec(self, i: int) -> MavCodec:
-        return MavCodec(sysid=self.sysids[i], compid=mavlink.MAV_COMP_ID_AUTOPILOT1, signing=self.signing)
+    def _codec(self, i: int) -> Wire:
+        return Wire(sysid=self.sysids[i], compid=mavlink.MAV_COMP_ID_AUTOPILOT1, signing=self.signing)
+
+    @staticmethod
+    def _gcs_profile(fw: object, profile: str | dict[int, float]) -> dict[int, float]:
+        own = getattr(fw, "gcs_streams", None)
+        if own is not None:
+            return own
+        return streams.GCS_LEAN if profile == "lean" else streams.GCS_NORMAL
 
     # ---------------------------------------------------------------- lifecycle
 
@@ -182,13 +228,33 @@ class MockSwarm:
                 self._transports.append(transport)  # type: ignore[arg-type]
         except OSError as err:
             self._close()
-            raise LinkError(
+            raise BindError(
                 f"cannot bind UDP {self.host}:{self.local_port_base + len(self._transports)}: {err.strerror or err}"
             ) from None
+        if self.gcs_port is not None:
+            for i in range(self.count):
+                port = self.gcs_local_port_base + i if self.gcs_local_port_base else 0
+                try:
+                    transport = await self._bind_gcs(i, port)
+                except OSError as err:
+                    if err.errno != errno.EADDRINUSE or port == 0:
+                        self._close()
+                        raise BindError(f"cannot bind the GCS link on UDP {self.host}:{port}: "
+                                        f"{err.strerror or err}") from None
+                    # A PX4 SITL (or another mock) holds it: a ground station does not care
+                    # which port the datagrams come from, so take any free one.
+                    self.gcs_fallbacks += 1
+                    transport = await self._bind_gcs(i, 0)
+                self._gcs_transports.append(transport)
         self._wall0 = time.monotonic()
         self._sim0 = self.physics.time
         self._task = asyncio.create_task(self._run(), name="mock-swarm-tick")
         return self
+
+    async def _bind_gcs(self, i: int, port: int) -> asyncio.DatagramTransport:
+        loop = asyncio.get_running_loop()
+        transport, _ = await loop.create_datagram_endpoint(lambda: _Endpoint(self, i, GCS), local_addr=(self.host, port))
+        return transport  # type: ignore[return-value]
 
     async def stop(self) -> None:
         if self._task is not None:
@@ -201,9 +267,10 @@ class MockSwarm:
         self._close()
 
     def _close(self) -> None:
-        for transport in self._transports:
+        for transport in self._transports + self._gcs_transports:
             transport.close()
         self._transports = []
+        self._gcs_transports = []
 
     async def __aenter__(self) -> "MockSwarm":
         return await self.start()
@@ -251,10 +318,12 @@ class MockSwarm:
         for i, vehicle in enumerate(self.vehicles):
             if not self.alive[i]:
                 continue
-            if now >= vehicle.next_update or now >= vehicle.schedule.next_due or vehicle.outbox:
-                msgs = vehicle.poll(now)
-                if msgs:
-                    self._send(i, msgs)
+            if now >= vehicle.next_update or now >= vehicle.next_due or vehicle.outbox:
+                links = vehicle.poll(now)
+                if links[OFFBOARD]:
+                    self._send(i, links[OFFBOARD])
+                if len(links) > GCS and links[GCS]:
+                    self._gcs_send(i, links[GCS])
             if vehicle.reboot_requested:
                 self.reboot(i)
 
@@ -285,6 +354,33 @@ class MockSwarm:
                     transport.sendto(data, addr)
                 else:
                     loop.call_later(delay, self._sendto_later, i, transport, data, addr)
+
+    def _gcs_send(self, i: int, msgs: list[mavlink.MAVLink_message]) -> None:
+        """The GCS link: no fault injection (it is the observer's view, not the link under test)."""
+        if not self._gcs_transports:
+            return
+        transport = self._gcs_transports[i]
+        addr = self.gcs_partners[i]
+        codec = self.gcs_codecs[i]
+        for msg in msgs:
+            transport.sendto(codec.encode(msg), addr)
+            self.gcs_tx[i] += 1
+
+    def _gcs_inbound(self, i: int, data: bytes, addr: Address) -> None:
+        if not self.alive[i]:
+            self.counters["rx_while_dead"] += 1
+            return
+        self.gcs_rx[i] += 1
+        self.gcs_partners[i] = (addr[0], addr[1])
+        vehicle = self.vehicles[i]
+        now = self.physics.time
+        replies: list[mavlink.MAVLink_message] = []
+        for msg in self.gcs_codecs[i].decode(data):
+            replies.extend(vehicle.handle(msg, now, link=GCS))
+        if replies:
+            self._gcs_send(i, replies)
+        if vehicle.reboot_requested:
+            self.reboot(i)
 
     def _sendto_later(self, i: int, transport: asyncio.DatagramTransport, data: bytes, addr: Address) -> None:
         if not transport.is_closing() and self.alive[i]:
@@ -332,6 +428,9 @@ class MockSwarm:
         self.vehicles[i].power_on(self.physics.time)
         self.codecs[i] = self._codec(i)
         self.partners[i] = (self.remote_host, self.base_port + i)
+        if self.gcs_codecs:
+            self.gcs_codecs[i] = self._codec(i)
+            self.gcs_partners[i] = (self.gcs_host, self.gcs_port or 0)
         self._latched[i] = False
         self.alive[i] = True
 
@@ -364,6 +463,10 @@ class MockSwarm:
         out.update(self.vehicles[i].counters)
         out["tx_datagrams"] = self.tx[i]
         out["rx_datagrams"] = self.rx[i]
+        if self.gcs_codecs:
+            out["gcs_tx_datagrams"] = self.gcs_tx[i]
+            out["gcs_rx_datagrams"] = self.gcs_rx[i]
+            out.update({f"gcs_{k}": v for k, v in self.gcs_codecs[i].stats.as_dict().items()})
         return out
 
     async def wait_for(self, condition: Callable[[], bool], *, timeout: float, what: str = "condition") -> None:

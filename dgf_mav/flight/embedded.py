@@ -6,20 +6,31 @@ only over real UDP, exactly as with PX4 SITL. Ports are chosen free at random so
 instance on 14540+ (or a second flight) is never disturbed. The child runs in its own session
 (our Ctrl-C must not kill it before the safe stop) and watches our pid, so a ``kill -9`` of
 ``fly`` does not leave an orphaned swarm holding the ports.
+
+The mock knows nothing of missions: we hand it the spawn points as data, a positions file
+(``mock_positions.json`` in the run's out dir, or a private temporary folder without one)
+plus the mission origin, so it stands exactly where ``sim`` would put the swarm.
 """
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import os
+import shutil
 import signal
 import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 from dgf_mav.errors import LinkError
 from dgf_mav.link.ports import free_udp_block
 from dgf_mav.link.urls import Endpoint
+from dgf_mav.mission import load_mission
+from dgf_mav.mission.scenario import initial_positions
+
+POSITIONS_FILE = "mock_positions.json"
 
 
 @dataclass
@@ -31,8 +42,10 @@ class EmbeddedSwarm:
     delay_ms: float = 0.0
     signing_key: str | None = None
     extra_args: tuple[str, ...] = ()
+    out_dir: Path | None = None  # where the positions file goes (the run's out dir)
     process: asyncio.subprocess.Process | None = None
     base_port: int = 0
+    _tmp: str | None = None
 
     @property
     def endpoints(self) -> list[Endpoint]:
@@ -40,7 +53,9 @@ class EmbeddedSwarm:
 
     async def __aenter__(self) -> "EmbeddedSwarm":
         self.base_port = free_udp_block(2 * self.count)  # ours, then the mock's
-        args = [sys.executable, "-m", "mock_autopilot", "--count", str(self.count), "--spawn", str(self.mission_path),
+        positions, origin = self._write_positions()
+        args = [sys.executable, "-m", "mock_autopilot", "--count", str(self.count), "--positions", str(positions),
+                "--origin", origin,
                 "--base-port", str(self.base_port), "--local-port-base", str(self.base_port + self.count),
                 "--time-scale", repr(self.time_scale), "--watch-parent", str(os.getpid())]
         if self.loss:
@@ -59,6 +74,20 @@ class EmbeddedSwarm:
     async def __aexit__(self, *exc: object) -> None:
         await self.stop()
 
+    def _write_positions(self) -> tuple[Path, str]:
+        mission = load_mission(self.mission_path)
+        spawn = initial_positions(mission, n=self.count)
+        if self.out_dir is not None:
+            folder = Path(self.out_dir)
+            folder.mkdir(parents=True, exist_ok=True)
+        else:
+            self._tmp = tempfile.mkdtemp(prefix="dgf-mav-mock-")
+            folder = Path(self._tmp)
+        path = folder / POSITIONS_FILE
+        path.write_text(json.dumps([[float(n), float(e)] for n, e in spawn]) + "\n", encoding="utf-8")
+        o = mission.origin
+        return path, f"{o.lat!r},{o.lon!r},{o.alt!r}"
+
     def failed(self) -> str | None:
         """The mock's error line if it exited (bad arguments, ports taken)."""
         if self.process is None or self.process.returncode is None:
@@ -66,6 +95,14 @@ class EmbeddedSwarm:
         return f"embedded mock swarm exited with code {self.process.returncode}"
 
     async def stop(self) -> None:
+        try:
+            await self._stop_process()
+        finally:
+            if self._tmp is not None:
+                shutil.rmtree(self._tmp, ignore_errors=True)
+                self._tmp = None
+
+    async def _stop_process(self) -> None:
         proc = self.process
         if proc is None or proc.returncode is not None:
             return

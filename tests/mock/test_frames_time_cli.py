@@ -110,7 +110,7 @@ def test_cli_serves_and_exits_cleanly_on_signal(sig, ports):
     base, local = ports(2)
     proc = subprocess.Popen(
         [sys.executable, "-m", "mock_autopilot", "--count", "2", "--base-port", str(base),
-         "--local-port-base", str(local), "--spawn", str(MISSION), "--lean", "--time-scale", "2"],
+         "--local-port-base", str(local), "--spawn", str(MISSION), "--lean", "--time-scale", "2", "--no-gcs"],
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
     import socket

@@ -50,8 +50,13 @@ async def test_fuzzed_datagrams_are_counted_and_a_valid_command_still_acks(ports
             for _ in range(50):
                 c.send_raw(_junk(rng, valid))
                 sent += 1
-            # Sender and mock share this event loop: let it drain the socket between bursts.
+            # Sender and mock share this event loop: let it drain the socket between bursts
+            # (bounded, so a mock that stopped reading fails the count below instead of hanging).
             await asyncio.sleep(0.002)
+            for _ in range(100):
+                if swarm.stats(0)["rx_datagrams"] >= sent - 5:
+                    break
+                await asyncio.sleep(0.002)
         ack = await c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout=15)
         assert ack.result == M.MAV_RESULT_ACCEPTED
         stats = swarm.stats(0)

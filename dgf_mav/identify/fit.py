@@ -1,0 +1,118 @@
+"""Fit the response model to a record: bounded least squares on measured velocity.
+
+Why simulate the whole script open-loop rather than fit each step: the slow mode and the
+feed-forward gain only show across steps (a tail carried into the next step, a ramp's lead),
+and a velocity model is stable, so replaying all setpoints from the first measured velocity
+does not drift. The residual is measured minus modelled velocity at every telemetry sample;
+the fit starts from several initial guesses (a local optimiser on a model with a dead time
+and a rate limit has local minima) and keeps the best.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from dgf_mav.identify.model import PARAM_BOUNDS, ResponseParams, simulate
+from dgf_mav.identify.record import IdRecord
+
+__all__ = ["FitResult", "fit_record", "model_error", "replay"]
+
+DT = 0.02  # s, simulation step of the fit
+FREE = ("delay", "shaping_tau", "fast_tau", "fast_gain", "slow_tau", "slow_gain", "ff_gain", "accel_max",
+        "z_tau", "z_gain")
+
+
+@dataclass(frozen=True)
+class FitResult:
+    params: ResponseParams
+    rms: float  # m/s, horizontal, whole script
+    rms_steps2: float | None  # m/s, horizontal, over the 2 m/s steps and their stops
+    rms_vertical: float  # m/s
+    samples: int
+
+
+def replay(rec: IdRecord, p: ResponseParams) -> tuple[np.ndarray, np.ndarray]:
+    """(measurement times, modelled velocity at them) over the script part of the record."""
+    scripted = rec.sp[rec.sp[:, 7] >= 0]
+    t0, t1 = scripted[0, 0], scripted[-1, 0]
+    # Start a second early (in the hover) so the first step also goes through the delay line.
+    start = max(float(rec.sp[0, 0]), t0 - 1.0)
+    grid = np.arange(start, t1, DT)
+    v_sp, a_ff = rec.setpoint_at(grid)
+    tm = rec.meas[:, 0]
+    inside = (tm >= t0 + DT) & (tm < t1 - DT)
+    j0 = int(np.argmin(np.abs(tm - start)))
+    v_model = simulate(p, grid, v_sp, a_ff, v0=rec.meas[j0, 4:7])
+    at = np.column_stack([np.interp(tm[inside], grid, v_model[:, c]) for c in range(3)])
+    return np.nonzero(inside)[0], at
+
+
+def model_error(rec: IdRecord, p: ResponseParams, *, segments: set[int] | None = None) -> tuple[float, float]:
+    """RMS (horizontal, vertical) of measured minus modelled velocity, optionally on some segments."""
+    idx, v_model = replay(rec, p)
+    err = rec.meas[idx, 4:7] - v_model
+    if segments is not None:
+        seg = _segment_of_samples(rec, rec.meas[idx, 0])
+        keep = np.isin(seg, list(segments))
+        err = err[keep]
+    if len(err) == 0:
+        return float("nan"), float("nan")
+    return float(np.sqrt(np.mean(np.sum(err[:, :2] ** 2, axis=1)))), float(np.sqrt(np.mean(err[:, 2] ** 2)))
+
+
+def _segment_of_samples(rec: IdRecord, t: np.ndarray) -> np.ndarray:
+    idx = np.searchsorted(rec.sp[:, 0], t, side="right") - 1
+    return rec.sp[np.maximum(idx, 0), 7].astype(int)
+
+
+def steps_of(rec: IdRecord, speed: float) -> set[int]:
+    """Segment indices of the bare steps of ``speed`` m/s and the stops after them."""
+    out: set[int] = set()
+    for k, label in enumerate(rec.labels):
+        parts = label.split()
+        if len(parts) == 3 and parts[2] == "step" and parts[1] != "stop" and abs(abs(float(parts[1])) - speed) < 1e-6:
+            out |= {k, k + 1}
+    return out
+
+
+def fit_record(rec: IdRecord, *, start: ResponseParams | None = None) -> FitResult:
+    """The best-fitting parameters of the model for ``rec``."""
+    if len(rec.meas) < 100 or len(rec.sp) < 50 or not (rec.sp[:, 7] >= 0).any():
+        raise ValueError("record too short to fit (needs the script's setpoints and telemetry)")
+    idx, _ = replay(rec, ResponseParams())
+    meas = rec.meas[idx, 4:7]
+    lo = np.array([PARAM_BOUNDS[k][0] for k in FREE])
+    hi = np.array([PARAM_BOUNDS[k][1] for k in FREE])
+
+    def params_of(x: np.ndarray) -> ResponseParams:
+        return ResponseParams(**dict(zip(FREE, (float(v) for v in x))))
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        _, v_model = replay(rec, params_of(x))
+        err = meas - v_model
+        return np.concatenate([err[:, 0], err[:, 1], 0.5 * err[:, 2]])
+
+    guesses = [start or ResponseParams(),
+               ResponseParams(delay=0.1, fast_tau=0.5, fast_gain=0.85, slow_tau=5.0, slow_gain=0.1, ff_gain=0.5,
+                              accel_max=4.0),
+               ResponseParams(delay=0.1, shaping_tau=0.3, fast_tau=0.3, fast_gain=1.0, slow_gain=0.0, accel_max=2.5)]
+    best = None
+    for g in guesses:
+        x0 = np.clip([getattr(g, k) for k in FREE], lo + 1e-6, hi - 1e-6)
+        sol = least_squares(residual, x0, bounds=(lo, hi), x_scale="jac", diff_step=1e-3, max_nfev=120)
+        if best is None or sol.cost < best.cost:
+            best = sol
+    p = params_of(best.x)
+    rms_h, rms_v = model_error(rec, p)
+    two = steps_of(rec, 2.0)
+    rms2 = model_error(rec, p, segments=two)[0] if two else None
+    return FitResult(p, rms_h, rms2, rms_v, int(len(idx)))
+
+
+def with_params(p: ResponseParams, **changes: float) -> ResponseParams:
+    """``p`` with some parameters changed, each clipped to its bounds."""
+    names = {f.name for f in fields(ResponseParams)}
+    clipped = {k: float(np.clip(v, *PARAM_BOUNDS[k])) for k, v in changes.items() if k in names}
+    return replace(p, **clipped)

@@ -1,0 +1,95 @@
+"""Step-response figures of a record: time to 63 % and 90 %, speed reached, stop time.
+
+These are the numbers people compare vehicles by (and the acceptance figures of the mock
+against a real autopilot), taken per bare velocity step of the script along its axis: the
+step starts when its setpoint is first sent, "speed reached" is the mean over the last third
+of the step, the stop time is from the stop setpoint until speed stays below 0.2 m/s.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dgf_mav.identify.record import IdRecord
+from dgf_mav.identify.script import AXES
+
+__all__ = ["StepFigures", "step_figures", "summarise"]
+
+STOP_SPEED = 0.2  # m/s
+
+
+@dataclass(frozen=True)
+class StepFigures:
+    label: str
+    speed_sp: float
+    t63: float | None
+    t90: float | None
+    reached: float
+    stop: float | None
+
+
+def _first_after(t: np.ndarray, mask: np.ndarray, t0: float) -> float | None:
+    hit = np.nonzero(mask)[0]
+    return float(t[hit[0]] - t0) if len(hit) else None
+
+
+def step_figures(rec: IdRecord, speed: float | None = None) -> list[StepFigures]:
+    """Figures for every bare horizontal step (optionally only those of ``abs(speed)``)."""
+    out: list[StepFigures] = []
+    seg = rec.sp[:, 7].astype(int)
+    tm, vm = rec.meas[:, 0], rec.meas[:, 4:7]
+    for k, label in enumerate(rec.labels):
+        parts = label.split()
+        if len(parts) != 3 or parts[2] != "step" or parts[0] not in ("north", "east") or parts[1] == "stop":
+            continue
+        rows = np.nonzero(seg == k)[0]
+        stop_rows = np.nonzero(seg == k + 1)[0]
+        if len(rows) == 0 or len(stop_rows) == 0:
+            continue
+        ax = AXES[parts[0]]
+        target = float(rec.sp[rows[0], 1 + ax])
+        if speed is not None and abs(abs(target) - speed) > 1e-6:
+            continue
+        t0, t_stop = rec.sp[rows[0], 0], rec.sp[stop_rows[0], 0]
+        t_end = rec.sp[stop_rows[-1], 0]
+        sign = np.sign(target)
+        during = (tm >= t0) & (tm < t_stop)
+        along = vm[:, ax] * sign
+        v_t, v_a = tm[during], along[during]
+        if len(v_t) < 5:
+            continue
+        tail = v_t >= t0 + (t_stop - t0) * 2 / 3
+        reached = float(np.mean(v_a[tail]))
+        t63 = _first_after(v_t, v_a >= 0.63 * abs(target), t0)
+        t90 = _first_after(v_t, v_a >= 0.90 * abs(target), t0)
+        after = (tm >= t_stop) & (tm <= t_end)
+        s_t = tm[after]
+        speed_h = np.hypot(vm[after, 0], vm[after, 1])
+        above = np.nonzero(speed_h >= STOP_SPEED)[0]
+        if len(s_t) == 0:
+            stop = None
+        elif len(above) == 0:
+            stop = 0.0
+        elif above[-1] + 1 < len(s_t):
+            stop = float(s_t[above[-1] + 1] - t_stop)
+        else:
+            stop = None  # still moving at the end of the stop segment
+        out.append(StepFigures(label, target, t63, t90, reached, stop))
+    return out
+
+
+def summarise(figs: list[StepFigures]) -> dict[str, float | None]:
+    """Means over steps (a figure missing on any step, e.g. PX4 never reaching 90 %, is None)."""
+    def mean(values: list[float | None]) -> float | None:
+        if not values or any(v is None for v in values):
+            return None
+        return round(float(np.mean(values)), 3)
+
+    return {
+        "t63_s": mean([f.t63 for f in figs]),
+        "t90_s": mean([f.t90 for f in figs]),
+        "reached_ms": mean([f.reached for f in figs]),
+        "stop_s": mean([f.stop for f in figs]),
+        "steps": len(figs),
+    }

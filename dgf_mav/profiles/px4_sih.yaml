@@ -1,0 +1,33 @@
+# Velocity response of px4_sih (px4): see docs/response-model.md.
+# Written by `dgf-mav identify`; only the `response` block is read as the model.
+profile: px4_sih
+autopilot: px4
+model: delay+shaping+fast+slow
+response:
+  delay: 0.0488
+  shaping_tau: 0.053
+  fast_tau: 0.2945
+  fast_gain: 0.6497
+  slow_tau: 6.7695
+  slow_gain: 0.3485
+  ff_gain: 1.1392
+  accel_max: 5.427
+  z_tau: 0.1258
+  z_gain: 0.9903
+fit:
+  rms_ms: 0.0932
+  rms_2ms_steps_ms: 0.0919
+  rms_vertical_ms: 0.0476
+  samples: 20623
+steps_2ms:
+  t63_s: 0.936
+  t90_s: 9.824
+  reached_ms: 1.886
+  stop_s: 8.223
+  steps: 4
+source:
+  autopilot: px4
+  script: identify
+  date: '2026-12-16'
+  vehicle: PX4-Autopilot main 2025-08-18 (a70a5583931d), px4_sitl_default, SIH quadx,
+    hovering at 10 m, LOCAL_POSITION_NED at 50 Hz

@@ -1,0 +1,83 @@
+"""Velocity-response profiles for the mock: which identified vehicle each mock vehicle imitates.
+
+The profile files are the product's (``dgf-mav identify`` writes them; copies ship in
+``mock_autopilot/profiles/`` because the mock must run without the product installed). Only
+their ``response`` block is read: the parameters of the model the physics steps (dead time,
+shaping lag, fast and slow first-order modes, feed-forward gain, acceleration limit, vertical
+lag). A firmware's default is the profile identified on the real autopilot it impersonates.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import yaml
+
+__all__ = ["Response", "load_response", "default_response", "SHIPPED", "IDEAL"]
+
+SHIPPED = {"px4_sih": "px4_sih.yaml", "ardupilot_copter": "ardupilot_copter.yaml"}
+FIRMWARE_DEFAULT = {"px4": "px4_sih", "ardupilot": "ardupilot_copter"}
+_RANGES = {
+    "delay": (0.0, 0.5), "shaping_tau": (0.0, 2.0), "fast_tau": (0.02, 3.0), "fast_gain": (0.2, 1.5),
+    "slow_tau": (0.5, 60.0), "slow_gain": (-0.5, 1.0), "ff_gain": (0.0, 2.0), "accel_max": (0.5, 20.0),
+    "z_tau": (0.02, 5.0), "z_gain": (0.2, 1.5),
+}
+
+
+@dataclass(frozen=True)
+class Response:
+    name: str = "ideal"
+    delay: float = 0.0
+    shaping_tau: float = 0.0
+    fast_tau: float = 0.2
+    fast_gain: float = 1.0
+    slow_tau: float = 5.0
+    slow_gain: float = 0.0
+    ff_gain: float = 1.0
+    accel_max: float = 5.0
+    z_tau: float = 0.2
+    z_gain: float = 1.0
+
+
+IDEAL = Response()  # the old first-order mock: tau 0.2 s, perfect tracking
+
+
+def _parse(doc: object, where: str) -> Response:
+    if not isinstance(doc, dict) or not isinstance(doc.get("response"), dict):
+        raise ValueError(f"{where}: not a response profile (needs a `response:` mapping)")
+    values: dict[str, float] = {}
+    for key, raw in doc["response"].items():
+        if key not in _RANGES:
+            raise ValueError(f"{where}: unknown response parameter {key!r}")
+        try:
+            value = float(raw)
+        except (TypeError, ValueError):
+            raise ValueError(f"{where}: response parameter {key} is not a number: {raw!r}") from None
+        lo, hi = _RANGES[key]
+        if not (math.isfinite(value) and lo <= value <= hi):
+            raise ValueError(f"{where}: response parameter {key} = {value} outside {lo}-{hi}")
+        values[key] = value
+    return Response(name=str(doc.get("profile", Path(where).stem)), **values)
+
+
+def load_response(ref: str) -> Response:
+    """A shipped profile by name or a profile file by path; ValueError with a one-line reason."""
+    if ref in SHIPPED:
+        text = resources.files("mock_autopilot.profiles").joinpath(SHIPPED[ref]).read_text()
+        return _parse(yaml.safe_load(text), ref)
+    if ref == "ideal":
+        return IDEAL
+    path = Path(ref)
+    if not path.is_file():
+        raise ValueError(f"response profile {ref!r}: no such file (shipped: {', '.join(SHIPPED)}, ideal)")
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+        raise ValueError(f"{path}: cannot read profile: {str(err).splitlines()[0]}") from None
+    return _parse(doc, str(path))
+
+
+def default_response(firmware: str) -> Response:
+    return load_response(FIRMWARE_DEFAULT.get(firmware, "px4_sih"))

@@ -1,0 +1,63 @@
+"""Shipped response profiles: the mock carries the product's, and bad profiles are one-line errors."""
+from __future__ import annotations
+
+from importlib import resources
+
+import pytest
+
+from dgf_mav.errors import InputError
+from dgf_mav.identify.profile import SHIPPED, dialect_profile, load_profile
+from mock_autopilot.response import SHIPPED as MOCK_SHIPPED
+from mock_autopilot.response import default_response, load_response
+
+
+def test_the_mock_ships_the_products_profiles_byte_for_byte() -> None:
+    assert SHIPPED == MOCK_SHIPPED
+    for name, filename in SHIPPED.items():
+        product = resources.files("dgf_mav.profiles").joinpath(filename).read_text()
+        mock = resources.files("mock_autopilot.profiles").joinpath(filename).read_text()
+        assert product == mock, f"{filename}: mock_autopilot/profiles differs from dgf_mav/profiles"
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_both_readers_agree_on_every_parameter(name: str) -> None:
+    product = load_profile(name).params.as_dict()
+    mock = load_response(name)
+    assert {k: round(getattr(mock, k), 4) for k in product} == product
+
+
+def test_each_dialect_and_firmware_defaults_to_its_own_profile() -> None:
+    assert dialect_profile("px4").autopilot == "px4"
+    assert dialect_profile("ardupilot").autopilot == "ardupilot"
+    assert default_response("px4").name == load_profile("px4_sih").name
+    assert default_response("ardupilot").name == load_profile("ardupilot_copter").name
+
+
+def test_px4_profile_has_the_measured_shortfall_mode() -> None:
+    """PX4 SIH reaches only part of a step fast and creeps on: a slow mode carries the rest."""
+    p = load_profile("px4_sih").params
+    assert p.fast_gain < 0.85 and p.slow_gain > 0.1 and p.slow_tau > 2.0
+
+
+BAD = {
+    "missing.yaml": None,
+    "notyaml.yaml": "response: [1, 2\n",
+    "noblock.yaml": "profile: x\n",
+    "unknown.yaml": "response: {delay: 0.1, warp: 3}\n",
+    "range.yaml": "response: {fast_tau: -1}\n",
+    "nan.yaml": "response: {fast_gain: .nan}\n",
+    "text.yaml": "response: {delay: soon}\n",
+}
+
+
+@pytest.mark.parametrize("filename", sorted(BAD))
+def test_bad_profile_files_are_refused_in_one_line(tmp_path, filename: str) -> None:
+    path = tmp_path / filename
+    if BAD[filename] is not None:
+        path.write_text(BAD[filename])
+    with pytest.raises(InputError) as product:
+        load_profile(path)
+    with pytest.raises(ValueError) as mock:
+        load_response(str(path))
+    for err in (product.value, mock.value):
+        assert "\n" not in str(err) and str(path.name) in str(err)

@@ -56,15 +56,18 @@ class MetricsAccumulator:
         self.max_occupancy = 0
         self.steps = 0
         self.t = 0.0
+        self._prev_t = -math.inf
+        self.max_speed = 0.0  # m/s, horizontal, any vehicle, any time
         self._last_q = np.zeros((n, 2))
         self._seg_a, self._seg_t, self._seg_len = self.scene.seg_a, self.scene.seg_t, self.scene.seg_len
         self._triu = np.triu_indices(n, 1) if n <= DENSE_MAX else (np.empty(0, int), np.empty(0, int))
 
     def update(self, t: float, q: np.ndarray, state: Any = None, hole: Any = None, through: Any = None,
-               active: np.ndarray | None = None) -> None:
+               active: np.ndarray | None = None, *, p: np.ndarray | None = None) -> None:
         """One sample. ``state``/``hole``/``through`` are accepted for symmetry and ignored:
         metrics are judged from positions. ``active`` masks vehicles without fresh telemetry
-        (their last position still counts for separation)."""
+        (their last position still counts for separation). ``p`` are the horizontal
+        velocities for the top speed; without them it is the speed between samples."""
         q = np.asarray(q, dtype=float)
         self.steps += 1
         self.t = t
@@ -77,9 +80,22 @@ class MetricsAccumulator:
             occ = self.scene.in_hole(q, s)
             if (occ >= 0).any():
                 self.max_occupancy = max(self.max_occupancy, int(np.bincount(occ[occ >= 0]).max()))
+        self._speed(t, q, p)
         self._prev_s = s
         self._prev_q = q.copy()
+        self._prev_t = t
         self._last_q = q
+
+    def _speed(self, t: float, q: np.ndarray, p: np.ndarray | None) -> None:
+        if p is not None:
+            v = np.asarray(p, dtype=float)[:, :2]
+        elif self._prev_q is not None and t > self._prev_t:
+            v = (q - self._prev_q) / (t - self._prev_t)
+        else:
+            return
+        speed = float(np.sqrt(np.einsum("ij,ij->i", v, v)).max()) if len(v) else 0.0
+        if math.isfinite(speed):
+            self.max_speed = max(self.max_speed, speed)
 
     def _crossings(self, t: float, q: np.ndarray, s: np.ndarray) -> None:
         prev, prev_q = self._prev_s, self._prev_q
@@ -190,6 +206,7 @@ class MetricsAccumulator:
             "pushed_back": self.pushed_back,
             "sim_time_s": round(self.t, 4),
             "steps": self.steps,
+            "max_speed_ms": round(self.max_speed, 3) if self.steps else None,
         }
         out.update(extra)
         return out

@@ -102,9 +102,16 @@ def telemetry_plan(position_hz: float) -> dict[str, float]:
             "EXTENDED_SYS_STATE": 2.0, "HEARTBEAT": 1.0, "HOME_POSITION": 0.5}
 
 
+# Simulator truth, for scoring SITL flights (dgf_mav.link.truth): PX4 SIH fills
+# HIL_STATE_QUATERNION from its ground-truth topics, ArduPilot SITL sends SIM_STATE. Real
+# vehicles have nothing to send, so asking costs one acknowledged command.
+TRUTH_HZ = 20.0
+
+
 def px4(position_hz: float = 50.0) -> Px4Dialect:
     streams = _rate_plan({name: 0.0 for name in PX4_OFF if hasattr(mavlink, f"MAVLINK_MSG_ID_{name}")})
     streams.update(_rate_plan(telemetry_plan(position_hz)))
+    streams.update(_rate_plan({"HIL_STATE_QUATERNION": TRUTH_HZ}))
     return Px4Dialect(
         modes={
             Mode.OFFBOARD: px4_mode(6),
@@ -140,7 +147,7 @@ def ardupilot(position_hz: float = 50.0) -> ArduPilotDialect:
     return ArduPilotDialect(
         modes={Mode.OFFBOARD: 4, Mode.HOLD: 17, Mode.LAND: 9, Mode.RTL: 6, Mode.POSCTL: 16},
         aliases={5: Mode.HOLD},
-        streams=_rate_plan(telemetry_plan(position_hz)),
+        streams=_rate_plan({**telemetry_plan(position_hz), "SIM_STATE": TRUTH_HZ}),
     )
 
 

@@ -37,6 +37,7 @@ from dgf_mav.link.frames import (
 )
 from dgf_mav.link.telemetry import TelemetryTable
 from dgf_mav.link.timing import OffsetEstimator, RttEstimator
+from dgf_mav.link.truth import TRUTH_MESSAGES, TruthTable
 from dgf_mav.link.tlog import TlogWriter
 from dgf_mav.link.transport import Channel, Transport
 from dgf_mav.link.urls import Endpoint
@@ -46,7 +47,7 @@ WANTED = frozenset({
     M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, M.MAVLINK_MSG_ID_COMMAND_ACK,
     M.MAVLINK_MSG_ID_TIMESYNC, M.MAVLINK_MSG_ID_HOME_POSITION, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
-    M.MAVLINK_MSG_ID_STATUSTEXT,
+    M.MAVLINK_MSG_ID_STATUSTEXT, *TRUTH_MESSAGES,
 })
 PREARM_BIT = M.MAV_SYS_STATUS_PREARM_CHECK
 _NOT_VEHICLES = {M.MAV_TYPE_GCS, M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_TYPE_GIMBAL, M.MAV_TYPE_CAMERA, M.MAV_TYPE_ADSB}
@@ -71,8 +72,10 @@ class VehicleSession:
         retry: RetryPolicy = RetryPolicy(),
         position_hz: float = 50.0,
         on_event: EventSink | None = None,
+        truth: TruthTable | None = None,
     ) -> None:
         self.index = index
+        self.truth = truth  # simulator truth (SITL only), for scoring; never flown on
         self.endpoint = endpoint
         self.transport = transport
         self.table = table
@@ -122,6 +125,9 @@ class VehicleSession:
             M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self._on_ext_state,
             M.MAVLINK_MSG_ID_STATUSTEXT: self._on_statustext,
         }
+        if truth is not None:
+            for msgid in TRUTH_MESSAGES:
+                self._handlers[msgid] = lambda msg, now: truth.on_message(self.index, msg, now)
 
     # ---- bytes ------------------------------------------------------------------------------
     async def open(self) -> None:

@@ -10,6 +10,7 @@ import numpy as np
 import yaml
 
 from dgf_mav.errors import InputError
+from dgf_mav.record.truth import read_truth
 from dgf_mav.record.writer import sample_dtype
 
 __all__ = ["Record", "read_record"]
@@ -26,6 +27,7 @@ class Record:
     events: list[dict[str, Any]]
     metrics: dict[str, Any] | None
     partial: bool  # no metrics.json, or a torn last row: the run did not close cleanly
+    truth: np.ndarray | None = None  # simulator truth rows (SITL flights), see dgf_mav.record.truth
 
     def __getattr__(self, name: str) -> np.ndarray:
         samples = self.__dict__.get("samples")
@@ -65,4 +67,4 @@ def read_record(path: str | Path) -> Record:
     metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else None
     mission = parse_mission(yaml.safe_load((root / "mission.yaml").read_text()), source=str(root / "mission.yaml"))
     return Record(dir=root, mission=mission, hole_names=list(meta.get("hole_names", [])), samples=samples,
-                  events=events, metrics=metrics, partial=torn or metrics is None)
+                  events=events, metrics=metrics, partial=torn or metrics is None, truth=read_truth(root, n))

@@ -10,10 +10,12 @@ from dgf_mav.cli.args import add_common
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("report", help="figures from a sim or fly record",
                        description="Draw trajectories, snapshots, speeds, control terms, distances and the "
-                       "hole timeline of a record directory (also a partial one).")
+                       "hole timeline of a record directory (also a partial one), and animate it.")
     p.add_argument("record", metavar="DIR", type=Path, help="record directory (has samples.json)")
     p.add_argument("--format", choices=("png", "svg", "pdf"), default="png")
     p.add_argument("--out", type=Path, help="where to write the figures (default DIR/report/)")
+    p.add_argument("--no-animation", action="store_true",
+                   help="skip animation.gif (and animation.mp4, written where ffmpeg is installed)")
     add_common(p)
     p.set_defaults(func=run_report)
 
@@ -21,6 +23,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run_report(args: argparse.Namespace) -> int:
     from dgf_mav.analysis.report import write_report
 
-    for path in write_report(args.record, fmt=args.format, out_dir=args.out):
+    for path in write_report(args.record, fmt=args.format, out_dir=args.out, animation=not args.no_animation):
         print(path)
     return 0

@@ -22,8 +22,33 @@ DPI = 110
 
 def _figure(size: tuple[float, float], view: View, subtitle: str) -> Figure:
     fig = Figure(figsize=size, dpi=DPI, layout="constrained")
-    fig.suptitle(f"{headline(view.record)}\n{subtitle}", fontsize=10)
+    fig.suptitle(f"{_wrap(headline(view.record), size[0])}\n{subtitle}", fontsize=10)
     return fig
+
+
+def _wrap(text: str, width_in: float) -> str:
+    """Break the headline at its separators so a narrow figure need not be widened for it."""
+    limit = max(30, int(width_in * 13))
+    lines, line = [], ""
+    for part in text.split("  ·  "):
+        joined = f"{line}  ·  {part}" if line else part
+        if line and len(joined) > limit:
+            lines.append(line)
+            line = part
+        else:
+            line = joined
+    return "\n".join([*lines, line])
+
+
+def map_figsize(view: View, *, long_side: float = 7.2, short_min: float = 3.6) -> tuple[float, float]:
+    """A figure shaped like the flown area, so a tall map does not leave half the page white."""
+    lo, hi = map_extent(view)
+    north, east = float(hi[0] - lo[0]), float(hi[1] - lo[1])
+    if north >= east:
+        axes = (max(short_min, long_side * east / north), long_side)
+    else:
+        axes = (long_side * 1.3, max(short_min, long_side * 1.3 * north / east))
+    return (max(axes[0] + 1.3, 5.2), axes[1] + 1.6)
 
 
 def _lines(ax: Any, x: np.ndarray, ys: np.ndarray, colours: list[str], *, lw: float = 0.8) -> None:
@@ -55,7 +80,7 @@ def _state_legend(ax: Any, **kw: Any) -> None:
 
 
 def trajectories(view: View) -> Figure:
-    fig = _figure((9.0, 7.5), view, "trajectories by sub-swarm (o start, ■ end)")
+    fig = _figure(map_figsize(view), view, "trajectories by sub-swarm (o start, ■ end)")
     ax = fig.add_subplot()
     draw_mission(ax, view.mission)
     colours = vehicle_colours(view.final_hole)
@@ -69,19 +94,44 @@ def trajectories(view: View) -> Figure:
     return fig
 
 
-def snapshot_rows(view: View) -> list[int]:
-    """Four instants like Figs. 3a-d: start, the decision, the middle of the passage, the end."""
+def snapshot_moments(view: View) -> list[tuple[int, str]]:
+    """Four different instants like Figs. 3a-d: the start, the game under way, the middle of
+    the passage, the end; each with what it shows.
+
+    The decision often happens at t = 0 (the swarm starts inside the decision distance), so
+    when it is not clearly after the start the second panel shows the first passage right
+    instead. Instants closer than a twentieth of the run are spread out, so no two panels repeat.
+    """
     if not len(view.t):
         return []
     events = view.record.events
-    t_decision = next((e["t"] for e in events if e.get("kind") == "decision"), None)
-    crosses = sorted(e["t"] for e in events if e.get("kind") in ("cross", "pass") and e.get("t") is not None)
+
+    def first(kinds: tuple[str, ...]) -> float | None:
+        return next((float(e["t"]) for e in events if e.get("kind") in kinds and e.get("t") is not None), None)
+
+    crosses = sorted(float(e["t"]) for e in events if e.get("kind") in ("cross", "pass") and e.get("t") is not None)
     t0, t1 = float(view.t[0]), float(view.t[-1])
-    wanted = [t0,
-              t_decision if t_decision is not None else t0 + (t1 - t0) / 3,
-              crosses[len(crosses) // 2] if crosses else t0 + 2 * (t1 - t0) / 3,
-              t1]
-    return [int(np.argmin(np.abs(view.t - w))) for w in wanted]
+    gap = (t1 - t0) / 20
+    decision, grant = first(("decision",)), first(("grant",))
+    if decision is not None and decision - t0 >= gap:
+        second = (decision, "decision")
+    elif grant is not None and t0 + gap <= grant <= t1 - 2 * gap:
+        second = (grant, "first passage right")
+    else:
+        second = (t0 + (t1 - t0) / 3, "")
+    third = (crosses[len(crosses) // 2], "half through") if crosses else (t0 + 2 * (t1 - t0) / 3, "")
+    if third[0] - second[0] < gap or t1 - third[0] < gap:
+        third = ((second[0] + t1) / 2, "")
+    wanted = [(t0, "start"), second, third, (t1, "end")]
+    rows = [int(np.argmin(np.abs(view.t - w))) for w, _ in wanted]
+    if len(set(rows)) < len(rows):  # a very short record: spread evenly instead
+        rows = sorted(set(np.linspace(0, len(view.t) - 1, 4).round().astype(int).tolist()))
+        return [(r, "") for r in rows]
+    return [(r, label) for r, (_, label) in zip(rows, wanted)]
+
+
+def snapshot_rows(view: View) -> list[int]:
+    return [row for row, _ in snapshot_moments(view)]
 
 
 def snapshots(view: View, *, trail_s: float = 10.0) -> Figure:
@@ -90,9 +140,10 @@ def snapshots(view: View, *, trail_s: float = 10.0) -> Figure:
     fig = _figure((14.0, 6.5) if tall else (12.0, 9.0), view, "snapshots: positions coloured by motion "
                   f"state, trails of the last {trail_s:g} s by sub-swarm")
     axes = fig.subplots(1, 4) if tall else fig.subplots(2, 2)
-    rows = snapshot_rows(view)
+    moments = snapshot_moments(view)
+    rows = [row for row, _ in moments]
     colours = vehicle_colours(view.final_hole)
-    for ax, row, letter in zip(axes.flat, rows, "abcd"):
+    for ax, (row, label), letter in zip(axes.flat, moments, "abcd"):
         draw_mission(ax, view.mission, labels=False)
         t = view.t[row]
         first = int(np.searchsorted(view.t, t - trail_s))
@@ -102,7 +153,7 @@ def snapshots(view: View, *, trail_s: float = 10.0) -> Figure:
         ax.scatter(view.q[row, :, 1], view.q[row, :, 0], s=16 if view.n <= 60 else 6,
                    c=[STATE_COLOURS[s] for s in st], edgecolors="black", linewidths=0.3, zorder=6)
         map_limits(ax, view)
-        ax.set_title(f"({letter}) t = {t:.1f} s", fontsize=9)
+        ax.set_title(f"({letter}) t = {t:.1f} s" + (f", {label}" if label else ""), fontsize=9)
     if rows:
         _state_legend(axes.flat[0], loc="lower right")
     for ax in list(axes.flat)[len(rows):]:

@@ -1,7 +1,9 @@
 """``dgf-mav fly``: argument parsing and wiring for :class:`dgf_mav.flight.flight.Flight`.
 
-Where the vehicles come from, first match wins: ``--connect`` URLs, the mission's
-``vehicles:`` list, else the embedded mock swarm (a child process on free ports). Signals:
+Where the vehicles come from, first match wins: ``--connect`` URLs, ``--px4`` /
+``--ardupilot`` / ``--autopilot`` (a real SITL swarm started for this flight, as ``dgf-mav
+sitl`` would, and stopped after it), the mission's ``vehicles:`` list, else the embedded mock
+swarm (a child process on free ports). Signals:
 the first SIGINT/SIGTERM is a safe stop (Hold, at rest, record written); a second SIGINT
 exits at once, closing the record best-effort. Exit codes are mapped by :mod:`dgf_mav.cli`.
 """
@@ -58,6 +60,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="LOCAL_POSITION_NED rate to request (default 50)")
     p.add_argument("--predictor", choices=("model", "cv", "none"), default="model", help=argparse.SUPPRESS)
     p.add_argument("--no-predict", action="store_true", help=argparse.SUPPRESS)  # debug: show the failure
+    sitl = p.add_argument_group("real SITL swarm started for the flight (like dgf-mav sitl; ArduCopter runs at "
+                                "--time-scale)")
+    from dgf_mav.cli.sitl import add_sitl_source_args
+
+    add_sitl_source_args(sitl, fly=True)
     mock = p.add_argument_group("embedded mock swarm (only without --connect)")
     mock.add_argument("--mock-loss", type=_fraction, default=0.0, metavar="P", help="datagram loss, both ways")
     mock.add_argument("--mock-delay", type=float, default=0.0, metavar="MS",
@@ -67,7 +74,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def resolve_endpoints(args: argparse.Namespace, mission: Any, count: int) -> list[Endpoint] | None:
-    """The vehicles' endpoints, or ``None`` for the embedded mock swarm."""
+    """The vehicles' endpoints, or ``None`` for an embedded swarm (SITL or mock)."""
+    from dgf_mav.sitl.plan import sitl_requested
+
+    if sitl_requested(args.px4, args.ardupilot, args.autopilot):
+        if args.connect or args.sitl:
+            raise InputError("--px4/--ardupilot/--autopilot start their own swarm: leave out --connect/--sitl")
+        return None
     if args.connect:
         endpoints = parse_urls(args.connect)
     elif args.sitl:
@@ -107,7 +120,16 @@ def run_fly(args: argparse.Namespace) -> int:
     options = FlightOptions(
         time_scale=args.time_scale, predictor="none" if args.no_predict else args.predictor, sysid=args.sysid,
         signing=signing, ready_timeout_s=args.ready_timeout, land=args.land, position_hz=args.telemetry_hz)
-    metrics = asyncio.run(_fly(args, mission, endpoints, options, out, mqtt_cls))
+    sitl_plan = None
+    if endpoints is None:
+        from dgf_mav.sitl.plan import plan_swarm, sitl_requested
+
+        if sitl_requested(args.px4, args.ardupilot, args.autopilot):
+            sitl_plan = plan_swarm(mission, px4=args.px4, ardupilot=args.ardupilot, autopilot=args.autopilot,
+                                   count=args.n, speedup=args.time_scale, speedup_flag="--time-scale")
+            if len(sitl_plan.autopilots) != mission.swarm.count:
+                mission = mission.with_overrides(**{"swarm.count": len(sitl_plan.autopilots)})
+    metrics = asyncio.run(_fly(args, mission, endpoints, options, out, mqtt_cls, sitl_plan))
     from dgf_mav.cli.console import summary_lines
 
     for line in summary_lines(metrics):
@@ -118,6 +140,8 @@ def run_fly(args: argparse.Namespace) -> int:
     if metrics.get("aborted"):
         print(f"  aborted: {metrics['aborted']}")
     print(f"  record: {out}/")
+    if metrics.get("sitl_error"):
+        raise LinkError(metrics["sitl_error"])
     if metrics.get("error"):
         raise LinkError(metrics["error"])
     return 0 if metrics.get("success") else 1
@@ -144,13 +168,19 @@ class _BridgeObserver:
 
 
 async def _fly(args: argparse.Namespace, mission: Any, endpoints: list[Endpoint] | None, options: FlightOptions,
-               out: Path, mqtt_cls: Any) -> dict[str, Any]:
+               out: Path, mqtt_cls: Any, sitl_plan: Any = None) -> dict[str, Any]:
     from dgf_mav.flight.embedded import EmbeddedSwarm
     from dgf_mav.flight.status import StatusView
 
     status = StatusView(quiet=args.quiet)
+    sitl = None
     async with contextlib.AsyncExitStack() as stack:
-        if endpoints is None:
+        if sitl_plan is not None:
+            from dgf_mav.sitl.embedded import EmbeddedSitl
+
+            sitl = await stack.enter_async_context(EmbeddedSitl(sitl_plan, out / "sitl", log=status.log))
+            endpoints = sitl.endpoints
+        elif endpoints is None:
             swarm = await stack.enter_async_context(EmbeddedSwarm(
                 Path(args.mission), mission.swarm.count, time_scale=args.time_scale, loss=args.mock_loss,
                 delay_ms=args.mock_delay / args.time_scale, signing_key=args.signing_key))
@@ -166,7 +196,13 @@ async def _fly(args: argparse.Namespace, mission: Any, endpoints: list[Endpoint]
         if bridge is not None:
             pump = asyncio.create_task(_pump_commands(bridge, flight))
             stack.callback(pump.cancel)
-        return await _run_with_signals(flight, status)
+        if sitl is not None:  # an instance that dies ends the flight: safe stop of the others, exit 3
+            watcher = asyncio.create_task(sitl.watch(lambda message: flight.abort(f"SITL instance died: {message}")))
+            stack.callback(watcher.cancel)
+        result = await _run_with_signals(flight, status)
+        if sitl is not None and sitl.failed():
+            result = {**result, "sitl_error": sitl.failed()}
+        return result
     raise AssertionError("unreachable")
 
 

@@ -34,7 +34,8 @@ def sitl_requested(px4: str | None, ardupilot: str | None, autopilot: str | None
 
 
 def plan_swarm(mission: Any, *, px4: str | None, ardupilot: str | None, autopilot: str | None,
-               count: int | None, speedup: float = 1.0, environ: Mapping[str, str] | None = None) -> SwarmPlan:
+               count: int | None, speedup: float = 1.0, speedup_flag: str = "--speedup",
+               environ: Mapping[str, str] | None = None) -> SwarmPlan:
     env = os.environ if environ is None else environ
     flags = {"px4": px4, "ardupilot": ardupilot}  # None: not given; "": given without DIR
     folders = {ap: flags[ap] or env.get(ENV_VARS[ap]) or None for ap in AUTOPILOTS}
@@ -49,7 +50,8 @@ def plan_swarm(mission: Any, *, px4: str | None, ardupilot: str | None, autopilo
     autopilots = parse_autopilots(autopilot, count, given if not autopilot else available, mission.swarm.count)
     builds = {ap: find_build(ap, folders[ap]) for ap in sorted(set(autopilots))}  # type: ignore[arg-type]
     if speedup != 1.0 and "px4" in autopilots:
-        raise InputError("--speedup is for ArduCopter only (PX4 SIH runs in real time)")
+        raise InputError(f"{speedup_flag} {speedup:g} with PX4: PX4 SIH runs in real time only, so a swarm "
+                         f"with PX4 flies at {speedup_flag} 1 (ArduCopter-only swarms can run faster)")
     return SwarmPlan(autopilots, builds, homes_for(mission, len(autopilots)), speedup)
 
 

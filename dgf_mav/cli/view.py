@@ -11,11 +11,12 @@ import contextlib
 import os
 import signal
 from pathlib import Path
+from collections.abc import AsyncIterator
 from typing import Any
 
 from dgf_mav.cli.args import add_common
 
-__all__ = ["access_from_args", "add_parser", "add_view_flags", "run_view"]
+__all__ = ["FanOut", "add_parser", "add_view_flags", "attach_view", "live_view", "run_view", "view_access"]
 
 TOKEN_ENV = "DGF_MAV_VIEW_TOKEN"
 
@@ -47,10 +48,69 @@ def add_view_flags(p: argparse.ArgumentParser) -> None:
                    help=f"access token the page must present (or set {TOKEN_ENV}); generated with --view-remote")
 
 
-def access_from_args(bind: str, *, remote: bool, token: str | None, readonly: bool) -> Any:
+def view_access(args: argparse.Namespace) -> Any:
+    """The live view's access rules from ``fly``'s flags, or None without ``--view``; checked
+    before anything flies, so a bad flag is exit 2 with the vehicles still on the ground."""
+    from dgf_mav.errors import InputError
     from dgf_mav.view import Access, parse_bind
 
-    return Access.make(parse_bind(bind, what="--view"), token=token or None, allow_remote=remote, readonly=readonly)
+    if args.view is None:
+        stray = [flag for flag, on in (("--view-readonly", args.view_readonly), ("--view-remote", args.view_remote))
+                 if on]
+        if stray:
+            raise InputError(f"{stray[0]} needs --view")
+        return None
+    return Access.make(parse_bind(args.view, what="--view"), token=args.view_token or None,
+                       allow_remote=args.view_remote, readonly=args.view_readonly)
+
+
+class FanOut:
+    """Several observers of one flight (MQTT and the page); one failing never stops another."""
+
+    def __init__(self, *observers: Any) -> None:
+        self.observers = [o for o in observers if o is not None]
+
+    def on_state(self, snapshot: dict[str, Any]) -> None:
+        for o in self.observers:
+            with contextlib.suppress(Exception):
+                o.on_state(snapshot)
+
+    def on_event(self, event: dict[str, Any]) -> None:
+        for o in self.observers:
+            with contextlib.suppress(Exception):
+                o.on_event(event)
+
+
+@contextlib.asynccontextmanager
+async def live_view(access: Any, mission: Any) -> AsyncIterator[Any]:
+    """Serve the live page for one flight; yields the hub (None when ``access`` is None).
+
+    Entered before the flight starts and left after it ended, so the page shows the final
+    ``end`` event before the server goes away.
+    """
+    if access is None:
+        yield None
+        return
+    from dgf_mav.view import LiveHub, ViewServer
+
+    hub = LiveHub(mission)
+    async with hub, ViewServer(access, hub=hub) as server:
+        print(f"view: {server.url}" + (" (read-only)" if access.readonly else ""), flush=True)
+        yield hub
+
+
+def attach_view(hub: Any, flight: Any, meter: Any = None) -> asyncio.Task[None]:
+    """Link health and loop figures into the frames; page commands into ``flight.command``
+    (the MQTT bridge's path). Returns the command pump task, to cancel after the flight."""
+    from dgf_mav.view.health import flight_extras
+
+    hub.extras = lambda: flight_extras(flight, meter)
+
+    async def pump() -> None:
+        async for name in hub.commands():
+            flight.command(name)
+
+    return asyncio.create_task(pump(), name="view-commands")
 
 
 def run_view(args: argparse.Namespace) -> int:

@@ -228,9 +228,15 @@ class LiveHub:
         frame = dict(self._snapshot)
         if self.extras is not None:
             try:
-                frame.update(self.extras())
+                extra = dict(self.extras())
             except Exception:  # link health is a nicety; a bug there must not stop the frames
                 log.debug("view extras failed", exc_info=True)
+                extra = {}
+            per_vehicle = extra.pop("per_vehicle", None)
+            if per_vehicle:
+                frame["vehicles"] = [{**v, **x} for v, x in zip(frame.get("vehicles", ()), per_vehicle)]
+            for key, value in extra.items():
+                frame.setdefault(key, value)  # what the flight says itself wins
         frame["passage"] = passage(frame, self.scene["holes"])
         frame["ended"] = self.ended
         try:

@@ -77,7 +77,7 @@ function draw() {
     ctx.closePath(); ctx.setLineDash([6, 4]); ctx.strokeStyle = "#c44"; ctx.lineWidth = 1; ctx.stroke(); ctx.setLineDash([]);
   }
   // walls (solid parts) and holes
-  ctx.strokeStyle = "#111"; ctx.lineWidth = Math.max(3, 0.6 * s); ctx.lineCap = "butt";
+  ctx.strokeStyle = "#111"; ctx.lineWidth = Math.max(3, Math.min(8, 0.35 * s)); ctx.lineCap = "butt";
   ctx.beginPath(); for (const wall of sc.walls) for (const seg of wall.solid) line(seg[0], seg[1]); ctx.stroke();
   const frame = view.state;
   const passage = (frame && frame.passage) || {};
@@ -89,7 +89,7 @@ function draw() {
     ctx.lineWidth = held ? 4 : 2; ctx.beginPath(); line(a, b); ctx.stroke();
     const p = view.toScreen(c), info = passage[hole.name];
     ctx.fillStyle = "#222"; ctx.font = "bold 12px system-ui";
-    const text = info ? `${hole.name}  ▶${info.holder.length ? info.holder.join(",") : "–"}  queue ${info.queue.length}  passed ${info.passed}` : hole.name;
+    const text = info ? `${hole.name}: passing ${info.holder.length ? info.holder.join(",") : "–"} · queue ${info.queue.length} · through ${info.passed}` : hole.name;
     ctx.fillText(text, p[0] + 8, p[1] - 8);
   });
   for (const tg of sc.targets) {
@@ -163,7 +163,7 @@ function panels() {
     ["telemetry age", fmt(lp.age_ms, 0) + " ms"], ["overruns", lp.overruns == null ? "–" : lp.overruns]]
     .map(([k, v]) => `<span>${k} <b>${v}</b></span>`).join("") : "<span>not in this record</span>";
   const vr = f.vehicles.map((v) => {
-    const link = v.active === false ? (v.excluded ? "excluded: " + esc(v.excluded) : "stale") : "ok";
+    const link = v.excluded ? "excluded" + (typeof v.excluded === "string" ? ": " + esc(v.excluded) : "") : (v.active === false ? "stale" : "ok");
     return `<tr class="${v.active === false ? "out" : ""}"><td>${v.id}</td><td><span class="dot" style="background:${view.colourOf(v.state)}"></span>${STATE_NAMES[v.state] || v.state}</td>` +
       `<td>${v.hole == null ? "–" : esc(v.hole)}</td><td>${fmt(v.age_ms, 0)}</td><td>${v.loss == null ? "–" : fmt(100 * v.loss, 1) + "%"}</td><td>${link}</td></tr>`;
   });

@@ -12,10 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dgf_mav.core.vectors import clamp_norm
 
-def clamp_norm(v: np.ndarray, limit: float) -> np.ndarray:
-    norm = np.linalg.norm(v, axis=1, keepdims=True)
-    return np.where(norm > limit, v * (limit / np.maximum(norm, 1e-12)), v)
+__all__ = ["Guidance", "Limits", "clamp_norm"]
 
 
 @dataclass(frozen=True)

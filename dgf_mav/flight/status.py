@@ -11,7 +11,8 @@ import sys
 import time
 from typing import Any, TextIO
 
-STATE_NAMES = ("flock", "S1", "S2", "S3", "S4")
+from dgf_mav.flight.snapshot import STATE_LABELS
+
 
 
 def format_status(s: dict[str, Any]) -> str:
@@ -22,7 +23,7 @@ def format_status(s: dict[str, Any]) -> str:
         parts.append(f"ready {s['ready']}/{s['n']}")
     counts = s.get("states")
     if counts:
-        parts.append(" ".join(f"{name}:{counts.get(name, 0)}" for name in STATE_NAMES if counts.get(name)))
+        parts.append(" ".join(f"{name}:{counts.get(name, 0)}" for name in STATE_LABELS if counts.get(name)))
     if s.get("per_hole") is not None:
         holes = " ".join(f"{k}:{v}" for k, v in s["per_hole"].items())
         parts.append(f"passed {s.get('passed', 0)}/{s['n']} ({holes})")

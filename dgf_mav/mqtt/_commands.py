@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import json
 
-COMMANDS = ("pause", "resume", "abort", "land")
+from dgf_mav.flight.options import OPERATOR_COMMANDS as COMMANDS
+
+__all__ = ["COMMANDS", "MAX_PAYLOAD", "BadCommand", "parse_command"]
 MAX_PAYLOAD = 1024
 
 

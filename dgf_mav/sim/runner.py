@@ -14,20 +14,12 @@ from typing import Any
 import numpy as np
 
 from dgf_mav.analysis.metrics import MetricsAccumulator
+from dgf_mav.core.vectors import clamp_norm
 from dgf_mav.mission import Mission
 from dgf_mav.record import RecordWriter
 from dgf_mav.mission.scenario import initial_positions, make_controller
 
 ProgressFn = Callable[[float, float, int, int], None]  # (t, duration, passed, n)
-
-
-def clamp_norm(v: np.ndarray, limit: float) -> np.ndarray:
-    """Scale rows of ``v`` down to at most ``limit`` in length, direction kept."""
-    norm2 = np.einsum("ij,ij->i", v, v)
-    if norm2.max(initial=0.0) <= limit * limit:
-        return v
-    scale = np.minimum(1.0, limit / np.sqrt(np.maximum(norm2, 1e-24)))
-    return v * scale[:, None]
 
 
 def run_sim(

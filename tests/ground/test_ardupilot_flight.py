@@ -52,7 +52,7 @@ async def test_abort_leaves_every_ardupilot_vehicle_braked_in_hold(tmp_path) -> 
     async with swarm:
         run = asyncio.create_task(flight.run())
         deadline = time.monotonic() + 90
-        while not (flight.phase == "dgf" and flight._mission_t > 8.0):
+        while not (flight.phase == "dgf" and flight.mission_t > 8.0):
             assert time.monotonic() < deadline and not run.done(), "never reached the DGF phase"
             await asyncio.sleep(0.05)
         assert max(math.hypot(*swarm.state(i).velocity[:2]) for i in range(N)) > 0.5  # it was moving

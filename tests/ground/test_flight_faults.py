@@ -56,15 +56,15 @@ async def test_silent_vehicle_is_excluded_and_the_rest_finish_with_pause_and_com
     swarm, flight, rec = _setup(tmp_path)
     async with swarm:
         run = asyncio.create_task(flight.run())
-        await until(lambda: flight.phase == "dgf" and flight._mission_t > 3.0, 90, "the DGF phase")
+        await until(lambda: flight.phase == "dgf" and flight.mission_t > 3.0, 90, "the DGF phase")
         assert flight.command("dance") is False and flight.rejected_commands == 1
         assert flight.command("pause") is True
-        t_paused = flight._mission_t
+        t_paused = flight.mission_t
         # Paused: zero-velocity setpoints; every vehicle comes to rest, game clock frozen.
         await until(lambda: max(np.hypot(*swarm.state(i).velocity[:2]) for i in range(8)) < 0.1, 60, "rest")
-        assert flight._mission_t == pytest.approx(t_paused, abs=0.2)
+        assert flight.mission_t == pytest.approx(t_paused, abs=0.2)
         flight.command("resume")
-        await until(lambda: flight._mission_t > 15.0, 60, "mission time 15 s")
+        await until(lambda: flight.mission_t > 15.0, 60, "mission time 15 s")
         swarm.kill(3)
         metrics = await asyncio.wait_for(run, 240)
     assert metrics["excluded"] == [{"uav": 3, "reason": "stale"}]
@@ -83,7 +83,7 @@ async def test_abort_leaves_every_vehicle_in_hold_and_at_rest(tmp_path) -> None:
     swarm, flight, rec = _setup(tmp_path)
     async with swarm:
         run = asyncio.create_task(flight.run())
-        await until(lambda: flight.phase == "dgf" and flight._mission_t > 6.0, 90, "the DGF phase")
+        await until(lambda: flight.phase == "dgf" and flight.mission_t > 6.0, 90, "the DGF phase")
         assert max(np.hypot(*swarm.state(i).velocity[:2]) for i in range(8)) > 0.3  # really flying
         flight.abort("test")
         metrics = await asyncio.wait_for(run, 60)

@@ -72,7 +72,7 @@ async def until(condition: Callable[[], bool], timeout: float, what: str) -> Non
 
 
 def mission_time_reached(flight: Flight, t: float) -> Callable[[], bool]:
-    return lambda: flight.phase == "dgf" and flight._mission_t > t
+    return lambda: flight.phase == "dgf" and flight.mission_t > t
 
 
 async def at_rest_and_out_of_offboard(swarm: MockSwarm, timeout: float = 60.0) -> bool:

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from dgf_mav.analysis.metrics import MetricsAccumulator
+from dgf_mav.analysis.truth import TruthScorer
 from dgf_mav.errors import CommandError, LinkError
 from dgf_mav.flight.cycle import ControlCycle, CycleInput
 from dgf_mav.flight.events import EventLog
@@ -45,6 +46,7 @@ from dgf_mav.link.clock import ScaledClock
 from dgf_mav.link.frames import Geodetic, MissionFrame
 from dgf_mav.link.session import VehicleSession
 from dgf_mav.link.telemetry import TelemetryTable
+from dgf_mav.link.truth import TruthTable
 from dgf_mav.link.tlog import TlogWriter
 from dgf_mav.link.transport import NetworkTransport, Transport
 from dgf_mav.link.urls import Endpoint
@@ -91,6 +93,8 @@ class Flight:
                                    max_altitude=s.max_altitude))
         self.cycle = ControlCycle(self.controller, self.predictor, guidance, n)
         self.metrics = MetricsAccumulator(mission, n)
+        self.truth = TruthTable(n, self.frame)  # simulator truth (SITL only): scored, never flown on
+        self.truth_scorer = TruthScorer(mission, n, self.truth, self.out_dir)
         self.period_wall = c.dt / options.time_scale
         self.stats = LoopStats(self.period_wall, options.time_scale)
         self.events = EventLog(mission_t=lambda: self._mission_t, flight_t=self.clock.now, status=self.status,
@@ -233,7 +237,8 @@ class Flight:
             self.fleet.sessions.append(VehicleSession(
                 i, ep, transport=self.transport, table=self.table, clock=self.clock, frame=self.frame,
                 signing=self.opt.signing, sysid=self.opt.sysid, compid=self.opt.compid, tlog=self.tlog,
-                retry=self.opt.retry, position_hz=self.opt.position_hz, on_event=self._link_event))
+                retry=self.opt.retry, position_hz=self.opt.position_hz, on_event=self._link_event,
+                truth=self.truth))
         await self.fleet.open()
 
     def _spawn(self, coro: Awaitable[Any], name: str) -> asyncio.Task:
@@ -345,7 +350,8 @@ class Flight:
         self._mission_t = t
         self._out = out
         q_meas = ned[:, :2]
-        self.metrics.update(t, q_meas, out.state, out.hole, out.through)
+        self.metrics.update(t, q_meas, out.state, out.hole, out.through, p=vel[:, :2])
+        self.truth_scorer.update(t, self.clock.now())
         if self.record is not None:
             self.record.append(t, q_meas, vel[:, :2], -ned[:, 2], out.state, out.hole, out.through,
                                out.u_alpha, out.u_beta, out.u_gamma)
@@ -402,7 +408,7 @@ class Flight:
                      aborted=self.abort_reason, error=self.error, rejected_commands=self.rejected_commands,
                      observer_errors=self.events.observer_errors, phase_reached=self.phase,
                      safety=dict(self.envelope.counts) if self.envelope is not None else {})
-        result = self.metrics.result(**extra)
+        result = self.truth_scorer.apply(self.metrics.result(**extra))  # success on truth where there is one
         if self.abort_reason is not None or self.error is not None:
             result["success"] = False
         with contextlib.suppress(Exception):
@@ -411,6 +417,8 @@ class Flight:
                     self.record.event(ev["t"], "wall_contact" if ev["kind"] == "contact" else "wall_crash",
                                       **{k: v for k, v in ev.items() if k not in ("kind", "t")})
                 self.record.close(result)
+        with contextlib.suppress(Exception):
+            self.truth_scorer.close()
         with contextlib.suppress(Exception):
             if self.tlog is not None:
                 self.tlog.close()

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from mock_autopilot.autopilot import BootTiming
 from mock_autopilot.errors import BadInput, MockError
 from mock_autopilot.firmware import firmwares_for
+from mock_autopilot.response import responses_for
 from mock_autopilot.spawn import from_mission, load_positions
 from mock_autopilot.swarm import MockSwarm
 from mock_autopilot.wire import Signing
@@ -46,6 +47,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--autopilot", default="px4", metavar="NAME[,NAME...]",
                    help="firmware to impersonate: px4 (default) or ardupilot; a comma list of one per "
                    "vehicle mixes them")
+    p.add_argument("--profile", metavar="PROFILE[,PROFILE...]",
+                   help="velocity response to imitate: px4_sih, ardupilot_copter, ideal or a profile YAML "
+                   "(dgf-mav identify writes them); a comma list gives one per vehicle; default: each "
+                   "firmware's identified profile")
     p.add_argument("--boot-delay", type=float, metavar="S",
                    help="simulated seconds from power-on until arming (PX4) or GUIDED and arming "
                    "(ArduCopter) are possible; default 4.6 (PX4) / 10 (ArduCopter; real SITL ~44)")
@@ -139,6 +144,14 @@ def _swarm_from_args(args: argparse.Namespace) -> MockSwarm:
         firmwares = firmwares_for(autopilot, count)
     except ValueError as err:
         raise InputError(f"--autopilot: {err}") from None
+    responses = None
+    if args.profile:
+        parts = [part.strip() for part in args.profile.split(",")]
+        responses = parts[0] if len(parts) == 1 else parts
+        try:
+            responses_for(responses, [fw.name for fw in firmwares])
+        except ValueError as err:
+            raise InputError(f"--profile: {err}") from None
     boot = None
     if args.boot_delay is not None:
         if not 0 <= args.boot_delay <= 3600:
@@ -173,6 +186,7 @@ def _swarm_from_args(args: argparse.Namespace) -> MockSwarm:
         gcs_port=None if args.no_gcs else args.gcs_port,
         gcs_host=args.gcs_host,
         gcs_local_port_base=args.gcs_local_port_base,
+        responses=responses,
     )
 
 

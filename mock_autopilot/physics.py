@@ -30,6 +30,8 @@ AXIS_POSITION = 1  # P controller on position, velocity setpoint as feed-forward
 AXIS_VELOCITY = 2  # track velocity, acceleration as feed-forward
 AXIS_ACCEL = 3  # acceleration only
 
+PLAIN_TAU = 0.2  # s, first-order loop of the autopilot's own position modes
+
 YAW_HOLD = 0
 YAW_ANGLE = 1
 YAW_RATE = 2
@@ -56,6 +58,12 @@ class Limits:
     yaw_rate_max: float = np.deg2rad(200.0)  # MPC_YAWRAUTO_MAX-ish
     spool_up_s: float = 1.0  # COM_SPOOLUP_TIME: no lift right after arming
     land_detect_s: float = 1.0  # time on the ground, still, before "landed" is declared
+
+
+def _limit_norm(v: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    """Rows of ``v`` (N, 2) scaled down to norm ``limit`` (N,)."""
+    norm = np.hypot(v[:, 0], v[:, 1])
+    return v * np.minimum(1.0, limit / np.maximum(norm, 1e-9))[:, None]
 
 
 class SwarmPhysics:
@@ -159,21 +167,25 @@ class SwarmPhysics:
         v_target[:, 0] *= scale
         v_target[:, 1] *= scale
         v_target[:, 2] = np.clip(v_target[:, 2], -self.z_vel_max_up, self.z_vel_max_dn)
-        # Inner loop, as identified: targets and feed-forward reach it after each vehicle's delay.
+        # Inner loop. Offboard velocity setpoints, what was identified on the real autopilots,
+        # follow the vehicle's response profile after its delay; the autopilot's own position
+        # modes (hold, land, takeoff), which were not identified, keep a plain first-order loop.
         ff = np.where((mode == AXIS_VELOCITY) | (mode == AXIS_ACCEL), self.acc_sp, 0.0)
-        v_target, ff = self._delayed(v_target, ff)
+        v_del, ff_del = self._delayed(v_target, ff)
         accel_only = mode == AXIS_ACCEL
+        ident = mode == AXIS_VELOCITY
+        ident_h = ident[:, 0] & ident[:, 1]
         k_sh = np.where(self.shaping_tau > 1e-6, 1.0 - np.exp(-dt / np.maximum(self.shaping_tau, 1e-6)), 1.0)
-        self.shaped += (v_target[:, :2] - self.shaped) * k_sh[:, None]
+        self.shaped += (v_del[:, :2] - self.shaped) * k_sh[:, None]
         a_fast = (self.fast_gain[:, None] * self.shaped - self.fast) / self.fast_tau[:, None] \
-            + self.ff_gain[:, None] * ff[:, :2]
-        ah = np.hypot(a_fast[:, 0], a_fast[:, 1])
-        a_lim = np.minimum(self.accel_max, self.acc_hor_max)
-        a_fast *= np.minimum(1.0, a_lim / np.maximum(ah, 1e-9))[:, None]
+            + self.ff_gain[:, None] * ff_del[:, :2]
+        a_fast = _limit_norm(a_fast, np.minimum(self.accel_max, self.acc_hor_max))
         d_slow = (self.slow_gain[:, None] * self.shaped - self.slow) * (1.0 - np.exp(-dt / self.slow_tau))[:, None]
-        a = np.empty((self.n, 3))
-        a[:, :2] = a_fast + d_slow / dt
-        a[:, 2] = (self.z_gain * v_target[:, 2] - vel[:, 2]) / self.z_tau + ff[:, 2]
+        a = (v_target - vel) / PLAIN_TAU + ff
+        a[:, :2] = _limit_norm(a[:, :2], self.acc_hor_max)
+        a[ident_h, :2] = (a_fast + d_slow / dt)[ident_h]
+        a_z = (self.z_gain * v_del[:, 2] - vel[:, 2]) / self.z_tau + ff_del[:, 2]
+        a[:, 2] = np.where(ident[:, 2], a_z, a[:, 2])
         a = np.where(accel_only, ff, a)
         a[:, 2] = np.clip(a[:, 2], -lim.acc_up_max, lim.acc_down_max)
         # No lift: disarmed, spooling up, or landed and not asked to climb.
@@ -185,11 +197,12 @@ class SwarmPhysics:
         a[airborne_unpowered] = (0.0, 0.0, GRAVITY)  # disarmed in the air: it falls
         vel += a * dt
         vel[grounded & ~airborne_unpowered] = 0.0
-        # The modes follow the velocity actually flown (ground, falling, accel-only axes).
-        self.slow += np.where(grounded[:, None] | accel_only[:, :2], 0.0, d_slow)
-        self.slow[grounded] = 0.0
+        # The modes follow the velocity actually flown; outside identified flight they restart
+        # from it, so entering velocity control is continuous.
+        follow = ident_h & ~grounded
+        self.slow = np.where(follow[:, None], self.slow + d_slow, 0.0)
         self.fast = vel[:, :2] - self.slow
-        self.shaped[grounded] = 0.0
+        self.shaped = np.where(follow[:, None], self.shaped, vel[:, :2])
         pos += vel * dt
         # Ground contact at z = 0 (the spawn ground level).
         below = pos[:, 2] >= 0.0

@@ -9,13 +9,14 @@ lag). A firmware's default is the profile identified on the real autopilot it im
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import yaml
 
-__all__ = ["Response", "load_response", "default_response", "SHIPPED", "IDEAL"]
+__all__ = ["Response", "load_response", "default_response", "responses_for", "SHIPPED", "IDEAL"]
 
 SHIPPED = {"px4_sih": "px4_sih.yaml", "ardupilot_copter": "ardupilot_copter.yaml"}
 FIRMWARE_DEFAULT = {"px4": "px4_sih", "ardupilot": "ardupilot_copter"}
@@ -81,3 +82,14 @@ def load_response(ref: str) -> Response:
 
 def default_response(firmware: str) -> Response:
     return load_response(FIRMWARE_DEFAULT.get(firmware, "px4_sih"))
+
+
+def responses_for(refs: str | Sequence[str] | None, firmwares: Sequence[str]) -> list[Response]:
+    """One response per vehicle: ``None`` = each firmware's default; one ref = all; else one each."""
+    if refs is None:
+        return [default_response(fw) for fw in firmwares]
+    names = [refs] * len(firmwares) if isinstance(refs, str) else list(refs)
+    if len(names) != len(firmwares):
+        raise ValueError(f"response profiles: need 1 or {len(firmwares)}, got {len(names)}")
+    cache: dict[str, Response] = {}
+    return [cache.setdefault(n, load_response(n)) for n in names]

@@ -35,6 +35,7 @@ from mock_autopilot.faults import FaultInjector
 from mock_autopilot.firmware import firmwares_for
 from mock_autopilot.frames import DEFAULT_ORIGIN, Frames
 from mock_autopilot.physics import SwarmPhysics
+from mock_autopilot.response import responses_for
 from mock_autopilot.spawn import from_mission, line_spawn
 from mock_autopilot.wire import Signing, Wire
 
@@ -124,6 +125,7 @@ class MockSwarm:
         gcs_port: int | None = None,
         gcs_host: str = "127.0.0.1",
         gcs_local_port_base: int = 18570,
+        responses: str | Sequence[str] | None = None,
     ) -> None:
         if count < 1:
             raise ValueError("count must be at least 1")
@@ -168,7 +170,10 @@ class MockSwarm:
         self.firmwares = firmwares_for(autopilot, count)  # PX4 unless asked; may be mixed
         self.boot = boot
         self.partner_policy = partner
-        self.physics = SwarmPhysics(count)
+        self.physics = SwarmPhysics(count, rate=physics_rate)
+        # Velocity response per vehicle: a profile name or file each; default its firmware's.
+        for i, response in enumerate(responses_for(responses, [fw.name for fw in self.firmwares])):
+            self.physics.set_response(i, response)
         self.frames = Frames(self.physics, origin=origin, spawn_ne=spawn_ne)
         self._rng = np.random.default_rng(seed)
         self.gps_noise = gps_noise

@@ -4,19 +4,19 @@ profile: ardupilot_copter
 autopilot: ardupilot
 model: delay+shaping+fast+slow
 response:
-  delay: 0.3319
-  shaping_tau: 0.0011
-  fast_tau: 0.4924
-  fast_gain: 1.1895
-  slow_tau: 0.9272
-  slow_gain: -0.189
-  ff_gain: 1.6322
-  accel_max: 2.8148
-  z_tau: 0.3405
-  z_gain: 1.0045
+  delay: 0.3505
+  shaping_tau: 0.0
+  fast_tau: 0.4558
+  fast_gain: 1.0177
+  slow_tau: 7.0552
+  slow_gain: -0.0256
+  ff_gain: 1.7888
+  accel_max: 2.7789
+  z_tau: 0.325
+  z_gain: 1.0024
 fit:
-  rms_ms: 0.0411
-  rms_2ms_steps_ms: 0.0333
+  rms_ms: 0.039
+  rms_2ms_steps_ms: 0.0334
   rms_vertical_ms: 0.012
   samples: 20991
 steps_2ms:

@@ -4,19 +4,19 @@ profile: px4_sih
 autopilot: px4
 model: delay+shaping+fast+slow
 response:
-  delay: 0.0488
-  shaping_tau: 0.053
-  fast_tau: 0.2945
-  fast_gain: 0.6497
-  slow_tau: 6.7695
-  slow_gain: 0.3485
-  ff_gain: 1.1392
-  accel_max: 5.427
-  z_tau: 0.1258
-  z_gain: 0.9903
+  delay: 0.0491
+  shaping_tau: 0.0511
+  fast_tau: 0.2941
+  fast_gain: 0.6498
+  slow_tau: 6.7776
+  slow_gain: 0.3486
+  ff_gain: 1.1365
+  accel_max: 5.0
+  z_tau: 0.1249
+  z_gain: 0.9904
 fit:
   rms_ms: 0.0932
-  rms_2ms_steps_ms: 0.0919
+  rms_2ms_steps_ms: 0.092
   rms_vertical_ms: 0.0476
   samples: 20623
 steps_2ms:
@@ -31,3 +31,5 @@ source:
   date: '2026-12-16'
   vehicle: PX4-Autopilot main 2025-08-18 (a70a5583931d), px4_sitl_default, SIH quadx,
     hovering at 10 m, LOCAL_POSITION_NED at 50 Hz
+  note: 'accel_max is PX4''s MPC_ACC_HOR_MAX default (5 m/s^2): the script never reached
+    it, so the fit left it unbounded (19.5)'

@@ -61,3 +61,24 @@ def test_bad_profile_files_are_refused_in_one_line(tmp_path, filename: str) -> N
         load_response(str(path))
     for err in (product.value, mock.value):
         assert "\n" not in str(err) and str(path.name) in str(err)
+
+
+@pytest.mark.parametrize("value", ["nope.yaml", "px4_sih,ideal"])
+def test_mock_cli_refuses_a_bad_profile_list_in_one_line(value: str) -> None:
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "mock_autopilot", "--count", "3", "--profile", value],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count("\n") == 1 and "--profile" in proc.stderr
+
+
+def test_mock_swarm_gives_each_vehicle_its_profile() -> None:
+    from mock_autopilot.swarm import MockSwarm
+
+    swarm = MockSwarm(count=3, base_port=1, local_port_base=4, autopilot=["px4", "ardupilot", "px4"],
+                      responses=None)
+    assert [r.name for r in swarm.physics.responses] == ["px4_sih", "ardupilot_copter", "px4_sih"]
+    swarm = MockSwarm(count=2, base_port=1, local_port_base=4, responses=["ideal", "ardupilot_copter"])
+    assert [r.name for r in swarm.physics.responses] == ["ideal", "ardupilot_copter"]

@@ -14,15 +14,20 @@ Interpretation (ALGORITHM.md, "what really works"):
   through (the push-back failure seen at N=50 with close targets).
 - S4 ``uα + uβ − cpγ p``: waiting UAVs keep the target's damping and hold still.
 - Different groups (hole, wall stage, through or not) interact by α repulsion only.
+
+``game.mode`` picks the passage scheme: ``"paper"`` is the above, bit for bit; ``"pipelined"``
+(default) keeps the games and states but replaces the one-at-a-time hand-over by lanes, grants
+on predicted separation, a hole gate and re-balancing (:mod:`dgf_mav.core.passage`). There,
+S4 members are drawn to their lane slot (a moving γ agent) and interact by repulsion and
+alignment only, passers in a train also align with the one ahead, and UAVs just out of an
+exit lose their cohesion so the next passer can push them on.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from enum import IntEnum
-
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
+from dgf_mav.core.assignment import assign_holes
+from dgf_mav.core.crossings import update_crossings
 from dgf_mav.core.flocking import (
     FlockingParams,
     accumulate,
@@ -31,43 +36,12 @@ from dgf_mav.core.flocking import (
     row_norm,
     u_gamma,
 )
-from dgf_mav.core.games import TABLE_2, TABLE_3, TABLE_4, BimatrixGame, assignment_round, passage_round
+from dgf_mav.core.games import passage_round
 from dgf_mav.core.obstacles import Scene
+from dgf_mav.core.params import MODES, GameParams, MotionState, StepOutput
+from dgf_mav.core.passage import Pipeline
 
-
-class MotionState(IntEnum):
-    FLOCK = 0  # before the first-level game: heading for the targets' centroid
-    S1 = 1  # heading for its hole's target (the first hole of its wall)
-    S2 = 2  # heading for its hole's target (any other hole of its wall)
-    S3 = 3  # granted passage: no inter-UAV force, drawn through the hole
-    S4 = 4  # waiting in the hole's queue: no target attraction, damped
-
-
-@dataclass(frozen=True)
-class GameParams:
-    decision_distance: float = 40.0
-    hole_trigger: float = 10.0
-    queue_radius: float = 10.0
-    aim_beyond: float = 2.0
-    exit_clearance: float = 6.0
-    handover: float = 0.0  # next passage is granted once the passer is this far past the wall
-                           # (negative: that far before it, so passages overlap)
-    wait_attraction: float = 0.0  # S4 target attraction, 0 = the paper's (damping only)
-    pass_gain: float = 1.0  # multiplies cqγ for the passing UAV (S3)
-    assignment_tables: tuple[BimatrixGame, BimatrixGame] = (TABLE_2, TABLE_3)
-    passage_table: BimatrixGame = TABLE_4
-
-
-@dataclass
-class StepOutput:
-    u: np.ndarray
-    state: np.ndarray
-    hole: np.ndarray
-    through: np.ndarray
-    u_alpha: np.ndarray
-    u_beta: np.ndarray
-    u_gamma: np.ndarray
-    events: list[dict] = field(default_factory=list)
+__all__ = ["Controller", "GameParams", "MotionState", "StepOutput"]  # the last three re-exported
 
 
 class Controller:
@@ -78,6 +52,8 @@ class Controller:
                  wall_keep_out: float = 0.0) -> None:
         if algo not in ("dgf", "flocking"):
             raise ValueError(f"unknown algorithm {algo!r} (use dgf or flocking)")
+        if game.mode not in MODES:
+            raise ValueError(f"unknown game mode {game.mode!r} (use pipelined or paper)")
         self.scene = scene
         self.n = n
         self.params = flocking
@@ -112,7 +88,16 @@ class Controller:
         self._aim = np.array([h.center + scene.walls[h.wall].normal * game.aim_beyond for h in scene.holes])
         self._clear_aim = np.array(
             [h.center + scene.walls[h.wall].normal * (game.exit_clearance + game.aim_beyond) for h in scene.holes]
-        )
+        ).reshape(-1, 2)
+        self.pipelined = game.mode == "pipelined"
+        self.pipeline = Pipeline(scene, flocking, game.lane_config(flocking), self._aim.reshape(-1, 2),
+                                 self._clear_aim)
+        self._lane_target = np.full((n, 2), np.nan)
+        self._lane_vel = np.zeros((n, 2))  # velocity of each lane member's slot (moving γ agent)
+        self._movable = np.ones(n, dtype=bool)  # not yet re-assigned by re-balancing
+        self._pred = np.full(n, -1, dtype=np.intp)  # pipelined: UAV granted just before, same hole
+        if self.pipelined:
+            self._gain_by_state[MotionState.S4] = 1.0  # lane members are drawn to their slot
 
     @property
     def hole_names(self) -> list[str]:
@@ -129,16 +114,22 @@ class Controller:
         active = np.ones(self.n, dtype=bool) if active is None else np.asarray(active, dtype=bool)
         events: list[dict] = []
         s = self.scene.signed_distance(q)
-        self._update_crossings(q, s, t, events)
+        self._s_now = s
+        update_crossings(self, q, s, t, events)
         if self.algo == "dgf":
             self._first_level(q, s, active, t, events)
-            self._second_level(q, s, active, t, events)
+            if self.pipelined:
+                self._pipelined_level(q, p, s, active, t, events)
+            else:
+                self._second_level(q, s, active, t, events)
         heading = self._target_hole()
         self._update_states(q, active, heading)
         u_a = self._alpha(q, p, active, heading)
         u_b = self.scene.beta_terms(q, p, self.params, s)
-        u_g = self._gamma(q, p, heading)
+        u_g = self._gamma(q, p, heading, s)
         u = u_a + u_b + u_g
+        if self.pipelined and self.algo == "dgf":
+            u, _ = self.pipeline.gate(q, p, u, s, self.dt, self.stage)
         if self.wall_keep_out > 0:
             u, _ = self.scene.wall_barrier(q, p, u, self.dt, keep_out=self.wall_keep_out,
                                            zone=self.params.r_obstacle)
@@ -150,49 +141,6 @@ class Controller:
             u_alpha=row_norm(u_a), u_beta=row_norm(u_b),
             u_gamma=row_norm(u_g), events=events,
         )
-
-    # -- crossings ------------------------------------------------------------------------
-    def _update_crossings(self, q: np.ndarray, s: np.ndarray, t: float, events: list[dict]) -> None:
-        prev = self._prev_s
-        if prev is None or not ((prev < 0) != (s < 0)).any():
-            return
-        scene = self.scene
-        walls = len(scene.walls)
-        for w in range(walls):
-            fwd = np.flatnonzero((self.stage == w) & (prev[:, w] < 0) & (s[:, w] >= 0))
-            back = np.flatnonzero((self.stage == w + 1) & (prev[:, w] >= 0) & (s[:, w] < 0))
-            for idx, forward in ((fwd, True), (back, False)):
-                if idx.size == 0:
-                    continue
-                along = self._crossing_along(q, prev, s, w, idx)
-                hole = scene.opening_at(w, along)
-                inside = (along >= 0) & (along <= scene.walls[w].length)
-                for k, i in enumerate(idx):
-                    if not inside[k]:
-                        continue  # went around the end of the wall: not a crossing
-                    name = scene.holes[hole[k]].name if hole[k] >= 0 else None
-                    self._version += 1
-                    if forward:
-                        self.stage[i] = w + 1
-                        self.last_hole[i] = hole[k] if hole[k] >= 0 else self.hole[i]
-                        if w + 1 < walls:
-                            self.hole[i] = -1
-                        events.append({"t": t, "kind": "cross" if hole[k] >= 0 else "wall_crash",
-                                       "uav": int(i), "hole": name, "wall": w})
-                    else:
-                        self.stage[i] = w
-                        self.hole[i] = self.last_hole[i]
-                        events.append({"t": t, "kind": "pushed_back", "uav": int(i), "hole": name, "wall": w})
-
-    def _crossing_along(self, q: np.ndarray, prev: np.ndarray, s: np.ndarray, w: int, idx: np.ndarray) -> np.ndarray:
-        """Along-wall coordinate where the step from the previous position crossed the plane."""
-        wall = self.scene.walls[w]
-        s0, s1 = prev[idx, w], s[idx, w]
-        denom = s0 - s1
-        frac = np.where(np.abs(denom) > 1e-12, s0 / np.where(np.abs(denom) > 1e-12, denom, 1.0), 1.0)
-        q0 = self._prev_q[idx]
-        crossing = q0 + frac[:, None] * (q[idx] - q0)
-        return (crossing - wall.start) @ wall.tangent
 
     # -- first-level game -----------------------------------------------------------------
     def _first_level(self, q: np.ndarray, s: np.ndarray, active: np.ndarray, t: float, events: list[dict]) -> None:
@@ -216,7 +164,7 @@ class Controller:
                 continue
             holes = np.array(wall.holes)
             counts = np.array([np.count_nonzero((self.stage == w) & (self.hole == h)) for h in holes])
-            choice = self._assign(q[todo], holes, counts)
+            choice = assign_holes(q[todo], scene.targets[holes], holes, counts, self.game.assignment_tables)
             self.hole[todo] = choice
             self._version += 1
             for i, h in zip(todo, choice):
@@ -232,38 +180,6 @@ class Controller:
         self._hole_members = [
             np.flatnonzero((self.stage == h.wall) & (self.hole == k)) for k, h in enumerate(self.scene.holes)
         ]
-
-    def _assign(self, q: np.ndarray, holes: np.ndarray, counts: np.ndarray) -> np.ndarray:
-        """Hole for each UAV: the paper's paired 2×2 game for two holes, balanced otherwise."""
-        targets = self.scene.targets[holes]
-        if len(holes) == 1:
-            return np.full(len(q), holes[0], dtype=np.int16)
-        dist = np.linalg.norm(q[:, None, :] - targets[None], axis=2)
-        if len(holes) == 2:
-            first, second = self.game.assignment_tables
-            side = assignment_round(dist[:, 0], dist[:, 1], closer_first=first, closer_second=second)
-            counts = counts + np.bincount(side[side >= 0], minlength=2)
-            for k in np.flatnonzero(side < 0):  # the odd one out joins the smaller sub-swarm
-                pick = int(np.argmin(counts)) if counts[0] != counts[1] else int(np.argmin(dist[k]))
-                side[k] = pick
-                counts[pick] += 1
-            return holes[side].astype(np.int16)
-        # More than two holes: balanced assignment by distance (Hungarian method). Every hole
-        # is filled to the floor of the fair share first; the remainder goes where it is cheap.
-        total = int(counts.sum()) + len(q)
-        share = total // len(holes)
-        extra_cost = 1e6
-        cols, costs = [], []
-        for k in range(len(holes)):
-            base = max(share - int(counts[k]), 0)
-            for slot in range(base + 1):
-                cols.append(k)
-                costs.append(dist[:, k] + (extra_cost if slot == base else 0.0))
-        cost = np.stack(costs, axis=1)
-        rows, picked = linear_sum_assignment(cost)
-        out = np.empty(len(q), dtype=np.int16)
-        out[rows] = holes[np.array(cols)[picked]]
-        return out
 
     # -- second-level game ----------------------------------------------------------------
     def _second_level(self, q: np.ndarray, s: np.ndarray, active: np.ndarray, t: float, events: list[dict]) -> None:
@@ -317,6 +233,73 @@ class Controller:
             self.grant_seq[cand] = self._grants
             events.append({"t": t, "kind": "grant", "uav": int(cand), "hole": hole.name, "queued": queued})
 
+    def _pipelined_level(self, q: np.ndarray, p: np.ndarray, s: np.ndarray, active: np.ndarray, t: float,
+                         events: list[dict]) -> None:
+        """Lanes, re-balancing and grants on predicted separation (see core.passage)."""
+        scene, pipe, cfg = self.scene, self.pipeline, self.pipeline.cfg
+        for i in np.flatnonzero(self.pass_hole >= 0):
+            w = self._hole_wall[self.pass_hole[i]]
+            if not active[i] or (self.stage[i] > w and s[i, w] >= cfg.exit_clearance):
+                self.pass_hole[i] = -1
+        self._refresh_members()
+        self._lane_target[:] = np.nan
+        self._lane_vel[:] = 0.0
+        self._queue_dist = {}
+        for w, wall in enumerate(scene.walls):
+            if not self.decided[w]:
+                continue
+            queues, slots, vel = {}, {}, {}
+            for h in wall.holes:
+                members = self._hole_members[h]
+                members = members[active[members] & (self.pass_hole[members] < 0)]
+                passers = np.flatnonzero(self.pass_hole == h)
+                leader = None
+                if passers.size:
+                    lead = passers[np.argmax(self.grant_seq[passers])]
+                    leader = (float(-s[lead, w]), float(p[lead] @ pipe.normal[h]))
+                queues[h], slots[h], vel[h] = pipe.lane(h, q, s[:, w], members, leader)
+            remaining = {h: int(np.count_nonzero(active[self._hole_members[h]])) for h in wall.holes}
+            beyond = np.flatnonzero((self.stage > w) & (self.pass_hole < 0) & active)
+            move = pipe.rebalance(wall.holes, queues, remaining, q, self._movable)
+            if move is not None:
+                i, h_new = move
+                self.hole[i] = h_new
+                self._movable[i] = False
+                self._version += 1
+                events.append({"t": t, "kind": "assign", "uav": i, "hole": scene.holes[h_new].name,
+                               "rebalance": True})
+            for h in wall.holes:
+                order = queues[h]
+                if order.size == 0:
+                    continue
+                self._lane_target[order] = slots[h]
+                self._lane_vel[order] = vel[h]
+                self._queue_dist[h] = (order, row_norm(q[order] - pipe.entry[h]))
+                key = tuple(int(i) for i in order)
+                if key != pipe.order[h]:
+                    pipe.order[h] = key
+                    events.append({"t": t, "kind": "queue", "hole": scene.holes[h].name, "order": list(key)})
+                cand = int(order[0])
+                if move is not None and cand == move[0]:
+                    continue
+                passers = np.flatnonzero(self.pass_hole == h)
+                if np.count_nonzero(self.stage[passers] == w) >= cfg.train:
+                    continue
+                ok, gap = pipe.may_grant(h, cand, passers, q, p, s[:, w], bool(self.queue_open[h]), beyond)
+                if not ok:
+                    continue
+                if not self.queue_open[h]:
+                    self.queue_open[h] = True
+                    events.append({"t": t, "kind": "queue_open", "hole": scene.holes[h].name})
+                self.pass_hole[cand] = h
+                self._pred[cand] = self.passer[h]
+                self.passer[h] = cand
+                self._grants += 1
+                self.grant_seq[cand] = self._grants
+                events.append({"t": t, "kind": "grant", "uav": cand, "hole": scene.holes[h].name,
+                               "queued": int(order.size), "passing": int(passers.size),
+                               "predicted_gap_m": None if not np.isfinite(gap) else round(gap, 3)})
+
     # -- states and forces ----------------------------------------------------------------
     def _update_states(self, q: np.ndarray, active: np.ndarray, hole: np.ndarray) -> None:
         state = np.zeros(self.n, dtype=np.int8)
@@ -328,7 +311,7 @@ class Controller:
         if self.algo == "dgf":
             radius = self.game.queue_radius
             for h, (members, dist) in self._queue_dist.items():
-                if self.queue_open[h]:
+                if self.queue_open[h] or self.pipelined:
                     wait = members[(dist <= radius) & (self.pass_hole[members] < 0)]
                     state[wait] = MotionState.S4
             state[self.pass_hole >= 0] = MotionState.S3
@@ -356,6 +339,15 @@ class Controller:
         passing = self.pass_hole >= 0
         full = (groups[i] == groups[j]) & active[i] & active[j] & ~passing[i] & ~passing[j]
         pair = np.where(full[:, None], grad + cons, rep)
+        if self.pipelined:  # lane members keep apart and align but do not drag each other
+            lane = ~np.isnan(self._lane_target[:, 0])
+            exit_zone = self._in_exit_zone()
+            lane |= exit_zone
+            in_lane = (groups[i] == groups[j]) & (lane[i] | lane[j]) & active[i] & active[j]
+            pair = np.where(in_lane[:, None], rep + cons, pair)
+            # A follower in a train of passers also matches its leader's velocity: repulsion
+            # alone is an undamped spring chain that sends a shock wave back down the lane.
+            pair = np.where((passing[i] & passing[j])[:, None], rep + cons, pair)
         # Asymmetric S3: a passing UAV ignores the others, they still feel its repulsion. Among
         # passers (one clearing the exit, the next entering) the later grant yields to the
         # earlier one, never the reverse: symmetric repulsion between them blocks the hole.
@@ -366,7 +358,20 @@ class Controller:
         vec = np.concatenate([pair * recv_i[:, None], -pair * recv_j[:, None]])
         return accumulate(self.n, idx, vec)
 
-    def _gamma(self, q: np.ndarray, p: np.ndarray, hole: np.ndarray) -> np.ndarray:
+    def _in_exit_zone(self) -> np.ndarray:
+        """UAVs through a wall by less than the exit clearance plus d: there the group does not
+        hold them back (no cohesion), so the next passer can push them on."""
+        crossed = self.stage > 0
+        if not crossed.any():
+            return crossed
+        idx = np.flatnonzero(crossed & (self.pass_hole < 0))
+        w = self.stage[idx] - 1
+        zone = self.game.exit_clearance + self.params.d
+        out = np.zeros(self.n, dtype=bool)
+        out[idx] = self._s_now[idx, w] < zone
+        return out
+
+    def _gamma(self, q: np.ndarray, p: np.ndarray, hole: np.ndarray, s_all: np.ndarray) -> np.ndarray:
         """uγ with a per-UAV target and attraction gain (S4: ``wait_attraction``, S3: ``pass_gain``)."""
         walls = len(self.scene.walls)
         target = self._centroids[np.minimum(self.stage, walls - 1)]
@@ -375,12 +380,21 @@ class Controller:
             return u_gamma(q, p, target, params)
         has = hole >= 0
         target[has] = self.scene.targets[hole[has]]
+        if self.pipelined:
+            lane = ~np.isnan(self._lane_target[:, 0])
+            target[lane] = self._lane_target[lane]
         passing = np.flatnonzero(self.pass_hole >= 0)
         if passing.size:
             ph = self.pass_hole[passing]
             crossed = self.stage[passing] > self._hole_wall[ph]
-            target[passing] = np.where(crossed[:, None], self._clear_aim[ph], self._aim[ph])
+            if self.pipelined:
+                w = self._hole_wall[ph]
+                before = self.pipeline.pass_aim(q[passing], ph, s_all[passing, w], self.game.aim_beyond)
+            else:
+                before = self._aim[ph]
+            target[passing] = np.where(crossed[:, None], self._clear_aim[ph], before)
         gain = self._gain_by_state[self.state]
         z = q - target
         pull = z / np.sqrt(1.0 + np.einsum("ij,ij->i", z, z))[:, None]
-        return -(params.c_gamma * gain)[:, None] * pull - params.c_gamma_damping * p
+        ref = self._lane_vel if self.pipelined else 0.0  # a lane slot is a moving γ agent
+        return -(params.c_gamma * gain)[:, None] * pull - params.c_gamma_damping * (p - ref)

@@ -36,6 +36,14 @@ def game_params(mission: Mission) -> GameParams:
         handover=g.handover,
         wait_attraction=g.wait_attraction,
         pass_gain=g.pass_gain,
+        mode=g.mode,
+        lane_start=g.lane_start,
+        lane_spacing=g.lane_spacing,
+        grant_gap=g.grant_gap,
+        grant_horizon=g.grant_horizon,
+        gate_margin=g.gate_margin,
+        rebalance_margin=g.rebalance_margin,
+        train=g.train,
     )
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
@@ -108,6 +108,17 @@ class Game(_Model):
     # wall; negative values let it start while the passer is still that far before the wall
     wait_attraction: Annotated[Finite, Field(ge=0, le=1)] = 0.0  # S4 keeps this much target pull
     pass_gain: Positive = 1.0  # S3 target-attraction gain multiplier
+    # Passage scheme: "pipelined" (ordered lanes, grants on predicted separation, hole gate,
+    # re-balancing) or "paper" (one passer per hole, the next granted once it has crossed).
+    # The keys below apply to pipelined only; None = derived from the flocking spacing d.
+    mode: Literal["pipelined", "paper"] = "pipelined"
+    lane_start: NonNegative | None = None  # lane entry this far before the hole (None = d)
+    lane_spacing: Positive | None = None  # slot spacing along the lane (None = d)
+    grant_gap: Positive | None = None  # predicted separation a grant needs (None = 0.95 d)
+    grant_horizon: Positive = 6.0  # seconds the grant prediction looks ahead
+    gate_margin: NonNegative = 0.5  # the hole gate stops others this far before the hole slab
+    rebalance_margin: Annotated[int, Field(ge=1)] = 3  # re-balance queues differing by this many
+    train: Annotated[int, Field(ge=1)] = 2  # passers of one hole still before its wall, at most
 
 
 class Control(_Model):

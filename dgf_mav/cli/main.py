@@ -29,6 +29,7 @@ SUBCOMMANDS = (
     "dgf_mav.cli.sweep",
     "dgf_mav.cli.report",
     "dgf_mav.cli.view",
+    "dgf_mav.cli.identify",
     "dgf_mav.cli.sitl",
 )
 

@@ -1,0 +1,109 @@
+"""``dgf-mav identify`` end to end: the real CLI over real UDP against the mock autopilot.
+
+The mock flies a known response profile, so what the fit finds can be checked against what
+the vehicle really is; bad input and dead links must end in one line and the right exit code,
+and a fence breach or Ctrl-C must leave the vehicle holding, with the partial record kept.
+"""
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+
+from dgf_mav.identify.profile import load_profile
+from dgf_mav.identify.record import load_record
+from mock_autopilot.autopilot import BootTiming
+from mock_autopilot.modes import LOITER
+from mock_autopilot.response import load_response
+from mock_autopilot.swarm import MockSwarm
+from tests.ground.conftest import ROOT, dgf_mav, free_udp_base
+
+SCALE = 2.0  # the mock shares two cores with the CLI and its fit: keep it light
+pytestmark = pytest.mark.timeout(240)
+
+
+def _swarm(base: int, profile: str = "px4_sih") -> MockSwarm:
+    swarm = MockSwarm(count=1, base_port=base, local_port_base=base + 1, time_scale=SCALE,
+                      boot=BootTiming(telemetry=0.5, heartbeat=1.0, ready=3.0))
+    swarm.physics.set_response(0, load_response(profile))
+    return swarm
+
+
+async def _identify(*args: str) -> asyncio.subprocess.Process:
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return await asyncio.create_subprocess_exec(
+        sys.executable, "-m", "dgf_mav.cli", "identify", *args, cwd=ROOT, env=env,
+        stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
+
+
+async def test_identify_recovers_the_mock_vehicles_response(tmp_path: Path) -> None:
+    base = free_udp_base(1)
+    out = tmp_path / "id"
+    async with _swarm(base):
+        proc = await _identify(f"udpin://127.0.0.1:{base}", "--short", "--time-scale", str(SCALE),
+                               "--out", str(out), "--ready-timeout", "30")
+        stdout, stderr = await asyncio.wait_for(proc.communicate(), 200)
+    text = stdout.decode()
+    assert proc.returncode == 0, (text, stderr.decode())
+    assert "RMS" in text and "2 m/s steps" in text
+    fitted = load_profile(out / "profile-1.yaml")
+    truth = load_profile("px4_sih").params
+    # Only north steps were flown: the gain and the speed of the response are identifiable.
+    assert abs(fitted.params.gain - truth.gain) <= 0.08, fitted.params
+    assert fitted.fit["rms_2ms_steps_ms"] <= 0.1
+    rec = load_record(out, "record-1")
+    assert len(rec.sp) > 500 and len(rec.meas) > 1000 and rec.autopilot == "px4"
+
+
+def test_bad_input_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    for args in (["identify"], ["identify", "bogus://x"], ["identify", "--from-record", str(tmp_path)],
+                 ["identify", "udpin://0.0.0.0:14540", "--altitude", "50"], ["identify", "--speeds", "9"]):
+        proc = dgf_mav(*args, timeout=60)
+        assert proc.returncode == 2, (args, proc.stdout, proc.stderr)
+        assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_no_vehicle_is_a_link_failure_exit_3() -> None:
+    base = free_udp_base(1)
+    proc = dgf_mav("identify", f"udpin://127.0.0.1:{base}", "--ready-timeout", "2", timeout=60)
+    assert proc.returncode == 3, (proc.stdout, proc.stderr)
+    assert "not ready" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+async def test_leaving_the_fence_stops_the_script_and_holds(tmp_path: Path) -> None:
+    base = free_udp_base(1)
+    out = tmp_path / "id"
+    async with _swarm(base) as swarm:
+        proc = await _identify(f"udpin://127.0.0.1:{base}", "--short", "--fence", "5", "--time-scale", str(SCALE),
+                               "--out", str(out))
+        stdout, stderr = await asyncio.wait_for(proc.communicate(), 120)
+        await swarm.wait_for(lambda: swarm.state(0).mode == LOITER, timeout=10, what="hold")
+        assert swarm.state(0).armed
+    assert proc.returncode == 1, (stdout.decode(), stderr.decode())
+    assert "fence" in stderr.decode() and len(stderr.decode().strip().splitlines()) == 1
+    assert (out / "record-1-setpoints.csv").exists()
+
+
+async def test_ctrl_c_holds_the_vehicle_and_keeps_the_partial_record(tmp_path: Path) -> None:
+    base = free_udp_base(1)
+    out = tmp_path / "id"
+    async with _swarm(base) as swarm:
+        proc = await _identify(f"udpin://127.0.0.1:{base}", "--short", "--time-scale", str(SCALE),
+                               "--out", str(out))
+        lines: list[str] = []
+        while not any("1/4" in line for line in lines):
+            line = await asyncio.wait_for(proc.stdout.readline(), 90)
+            assert line, ("identify ended early", lines)
+            lines.append(line.decode())
+        await asyncio.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = await asyncio.wait_for(proc.communicate(), 60)
+        await swarm.wait_for(lambda: swarm.state(0).mode == LOITER, timeout=10, what="hold")
+        assert swarm.state(0).armed
+    assert proc.returncode == 1, (stdout.decode(), stderr.decode())
+    assert "interrupted" in stderr.decode()
+    assert len(load_record(out, "record-1").sp) > 10

@@ -34,7 +34,7 @@ from dgf_mav.flight.events import EventLog
 from dgf_mav.flight.fleet import Fleet
 from dgf_mav.flight.guidance import Guidance, Limits
 from dgf_mav.flight.options import OPERATOR_COMMANDS, FlightOptions, Observer
-from dgf_mav.flight.predictor import make_predictor
+from dgf_mav.flight.predictor import bind_profiles, make_predictor
 from dgf_mav.flight import phases
 from dgf_mav.flight.readiness import wait_ready
 from dgf_mav.flight.roster import Roster
@@ -86,11 +86,12 @@ class Flight:
         self.table = TelemetryTable(n)
         self.controller = make_controller(mission, algo=options.algo, n=n)
         self.predictor = make_predictor(options.predictor, tau=options.tau,
-                                        a_max=min(options.vehicle_accel, mission.control.max_accel))
+                                        a_max=min(options.vehicle_accel, mission.control.max_accel),
+                                        response=mission.vehicle.response)
         c, s = mission.control, mission.safety
         guidance = Guidance(Limits(dt=c.dt, max_speed=c.max_speed, max_accel=c.max_accel,
                                    altitude=mission.swarm.altitude, min_altitude=s.min_altitude,
-                                   max_altitude=s.max_altitude))
+                                   max_altitude=s.max_altitude), response=self.predictor)
         self.cycle = ControlCycle(self.controller, self.predictor, guidance, n)
         self.metrics = MetricsAccumulator(mission, n)
         self.truth = TruthTable(n, self.frame)  # simulator truth (SITL only): scored, never flown on
@@ -254,6 +255,7 @@ class Flight:
                                                                        force=False))
         for s in self.sessions:
             s.freeze_origin()
+        bind_profiles(self.predictor, [s.dialect.name if s.dialect else None for s in self.sessions])
         self.phase = "arming"
         roster = self.roster
         # PX4 wants the stream before OFFBOARD; ArduPilot gets none until it has climbed.

@@ -3,18 +3,28 @@
 The vehicle takes velocity setpoints with acceleration feed-forward, so DGF's acceleration
 ``u`` becomes ``v_sp = v_pred + u·dt`` (the *predicted measured* velocity plus one period of
 ``u``; integrating our own commanded velocity instead fails, ALGORITHM.md) and ``u`` itself is
-the feed-forward. Limits: ``‖u‖ ≤ max_accel``, ``‖v_sp‖ ≤ max_speed`` horizontally; altitude
-is a P-loop on the predicted height, bounded in both directions and by the safety envelope.
+the feed-forward. Real vehicles do not deliver that (PX4 SIH reaches 65 % of a step at once,
+the rest over seconds; ArduCopter integrates the feed-forward itself), so when the predictor
+carries the vehicle's identified response, ``v_sp`` is instead the model's inverse: the
+setpoint whose modelled acceleration is ``u`` (bounded about the plain law). Limits:
+``‖u‖ ≤ max_accel``, ``‖v_sp‖ ≤ max_speed`` horizontally; altitude is a P-loop on the
+predicted height, bounded in both directions and by the safety envelope.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
 from dgf_mav.core.vectors import clamp_norm
 
-__all__ = ["Guidance", "Limits", "clamp_norm"]
+__all__ = ["Guidance", "Limits", "ResponseInverse", "clamp_norm"]
+
+
+class ResponseInverse(Protocol):
+    def compensate(self, v_pred: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        """Horizontal velocity setpoints under which the vehicle's acceleration is ``u``."""
 
 
 @dataclass(frozen=True)
@@ -33,8 +43,10 @@ class Limits:
 
 
 class Guidance:
-    def __init__(self, limits: Limits) -> None:
+    def __init__(self, limits: Limits, response: object | None = None) -> None:
         self.lim = limits
+        # The predictor, when it models the vehicle's response (it has ``compensate``).
+        self.response: ResponseInverse | None = response if hasattr(response, "compensate") else None
 
     def vertical(self, alt_pred: np.ndarray, target: float | None = None) -> np.ndarray:
         """NED vz (positive down) holding ``target`` altitude, bounded."""
@@ -52,4 +64,6 @@ class Guidance:
         """Horizontal ``(v_sp, a_ff)`` from the core's accelerations."""
         lim = self.lim
         a = clamp_norm(np.asarray(u, dtype=float), lim.max_accel)
+        if self.response is not None:
+            return clamp_norm(self.response.compensate(v_pred, a, lim.dt), lim.max_speed), a
         return clamp_norm(v_pred + a * lim.dt, lim.max_speed), a

@@ -5,9 +5,13 @@ spring network. Fed telemetry that is 30-50 ms old plus the uplink delay, its fo
 where the vehicles *were*, the loop gains phase lag, and at N=28 the lattice chatters into the
 wall. Predicting every vehicle forward over ``t_effect − t_sample`` removes that lag.
 
-Two predictors, same interface:
+Predictors, same interface:
+- :class:`~dgf_mav.flight.response_predictor.ResponsePredictor` (the default, ``model``): the
+  vehicle's identified response profile (dead time, fast and slow modes, feed-forward gain,
+  acceleration limit), per vehicle by dialect or as the mission names it, with its gain
+  adapted online; it also inverts the model for guidance.
 - :class:`ConstantVelocityPredictor`: ``q += v·h``. The minimum that works.
-- :class:`VelocityLagPredictor` (Smith-predictor style): we know which velocity setpoints we
+- :class:`VelocityLagPredictor` (``lag``, the earlier model, Smith-predictor style): we know which velocity setpoints we
   sent over the horizon and that the vehicle tracks them as a first-order lag with time
   constant τ and an acceleration limit, so we integrate that model from the sample. Better
   when the commanded velocity changes within the horizon (the hand-over at a hole).
@@ -19,9 +23,15 @@ seconds on our clock.
 from __future__ import annotations
 
 import math
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
+
+from dgf_mav.flight.response_predictor import ResponsePredictor
+from dgf_mav.identify.profile import dialect_profile, load_profile
+
+__all__ = ["Predictor", "NoPredictor", "ConstantVelocityPredictor", "VelocityLagPredictor", "ResponsePredictor",
+           "make_predictor", "bind_profiles", "predictor_summary"]
 
 
 class Predictor(Protocol):
@@ -133,11 +143,41 @@ class VelocityLagPredictor:
         return q, v
 
 
-def make_predictor(kind: str, *, tau: float = 0.2, a_max: float | None = 5.0) -> Predictor:
-    if kind in ("model", VelocityLagPredictor.name):
+def make_predictor(kind: str, *, tau: float = 0.2, a_max: float | None = 5.0, response: str | None = None) -> Predictor:
+    """``response``: the mission's ``vehicle.response`` (a shipped profile name or a file);
+    a bad one is an InputError here, before anything flies."""
+    if kind in ("model", ResponsePredictor.name):
+        predictor = ResponsePredictor(load_profile(response).params if response else dialect_profile("px4").params)
+        predictor.mission_profile = response
+        return predictor
+    if kind in ("lag", VelocityLagPredictor.name):
         return VelocityLagPredictor(tau=tau, a_max=a_max)
     if kind in ("cv", ConstantVelocityPredictor.name):
         return ConstantVelocityPredictor()
     if kind in ("none", "off"):
         return NoPredictor()
-    raise ValueError(f"unknown predictor {kind!r} (model, cv, none)")
+    raise ValueError(f"unknown predictor {kind!r} (model, lag, cv, none)")
+
+
+def bind_profiles(predictor: Predictor, dialects: list[str | None]) -> None:
+    """Once every vehicle's dialect is known: each follows the mission's profile if it names
+    one, else its dialect's shipped profile."""
+    if not isinstance(predictor, ResponsePredictor):
+        return
+    named = getattr(predictor, "mission_profile", None)
+    profiles = []
+    for d in dialects:
+        prof = load_profile(named) if named else dialect_profile(d or "px4")
+        profiles.append((prof.name, prof.params))
+    predictor.use_profiles(profiles)
+
+
+def predictor_summary(predictor: Predictor) -> dict[str, Any]:
+    """``metrics.json``'s ``predictor``: the model, its parameters, its in-flight prediction error."""
+    out: dict[str, Any] = {"model": predictor.name}
+    if isinstance(predictor, ResponsePredictor):
+        out.update(predictor.summary())
+        out.update(predictor.audit.summary())
+    elif isinstance(predictor, VelocityLagPredictor):
+        out["params"] = {"tau": predictor.tau, "accel_max": predictor.a_max}
+    return out

@@ -45,6 +45,9 @@ class Origin(_Model):
 
 class Vehicle(_Model):
     width: Positive = 2.0  # R2: centres closer than this are a collision
+    # Velocity-response profile for the predictor: px4_sih, ardupilot_copter or a profile file
+    # (``dgf-mav identify``); None: each vehicle's dialect default.
+    response: str | None = None
 
 
 class Spawn(_Model):

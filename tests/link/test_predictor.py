@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from dgf_mav.flight.predictor import ConstantVelocityPredictor, NoPredictor, VelocityLagPredictor, make_predictor
+from dgf_mav.flight.predictor import (ConstantVelocityPredictor, NoPredictor, ResponsePredictor, VelocityLagPredictor,
+                                      make_predictor)
 
 
 def test_constant_velocity_extrapolates_by_each_vehicles_age() -> None:
@@ -50,7 +51,8 @@ def test_model_predictor_switches_setpoints_inside_the_horizon_and_respects_acce
 
 
 def test_factory_and_identity() -> None:
-    assert isinstance(make_predictor("model"), VelocityLagPredictor)
+    assert isinstance(make_predictor("model"), ResponsePredictor)
+    assert isinstance(make_predictor("lag"), VelocityLagPredictor)
     assert isinstance(make_predictor("cv"), ConstantVelocityPredictor)
     q, _ = NoPredictor().predict(np.ones((2, 2)), np.ones((2, 2)), np.zeros(2), 1.0)
     np.testing.assert_allclose(q, 1.0)

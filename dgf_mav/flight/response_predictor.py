@@ -1,0 +1,222 @@
+"""The identified response model as a predictor, adapted online per vehicle, and its inverse.
+
+Why: a vehicle does not do what we command. Real PX4 SIH reaches 65 % of a velocity step in
+~0.3 s and creeps to the rest over ~7 s (and trails the same way after a stop); ArduCopter
+starts ~0.35 s late and is limited to ~2.8 m/s². A predictor that assumes a 0.2 s lag with
+perfect tracking predicts motion that does not happen. This one replays the setpoints we sent
+through each vehicle's response profile (``dgf-mav identify``; see docs/response-model.md):
+dead time, a fast and a slow first-order mode, feed-forward gain, acceleration limit.
+
+The slow mode cannot be measured directly, so a shadow copy of the model runs open-loop on
+the setpoints actually sent; its slow-mode state says how much of the measured velocity is
+the slow mode. The same shadow adapts each vehicle's steady-state gain online: the ratio of
+measured to shadow velocity, exponentially weighted, only while the vehicle is commanded to
+move, bounded to [GAIN_MIN, GAIN_MAX] and ignoring samples whose residual is absurd, so bad
+telemetry can bias it only within those bounds and never make it diverge.
+
+:meth:`compensate` inverts the model for guidance: the velocity setpoint whose modelled
+acceleration is the one the core asked for, so a vehicle that delivers 65 % of a step at
+first is asked for more, and one that integrates the feed-forward (ArduCopter) for less.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dgf_mav.flight.prediction_audit import PredictionAudit
+from dgf_mav.identify.model import ResponseParams
+
+__all__ = ["ResponsePredictor", "GAIN_MIN", "GAIN_MAX"]
+
+GAIN_MIN, GAIN_MAX = 0.6, 1.4  # bounds of the online gain correction
+ADAPT_TAU_S = 20.0  # memory of the gain estimate, mission seconds
+ADAPT_MIN_SPEED = 0.5  # m/s of shadow speed before a sample says anything about the gain
+ADAPT_MAX_RESIDUAL = 3.0  # m/s: a sample this far from the model is telemetry trouble, not gain
+
+_FIELDS = ("delay", "shaping_tau", "fast_tau", "fast_gain", "slow_tau", "slow_gain", "ff_gain", "accel_max",
+           "z_tau", "z_gain")
+
+
+class ResponsePredictor:
+    name = "response_model"
+
+    def __init__(self, params: ResponseParams = ResponseParams(), *, max_horizon: float = 0.8, step: float = 0.02, history: int = 96, adapt: bool = True) -> None:
+        self.default = params
+        self.max_horizon = max_horizon
+        self.step = step
+        self.size = history
+        self.adapt = adapt
+        self.n = 0
+        self.audit = PredictionAudit()
+        self.mission_profile: str | None = None
+        self.labels: list[str] = []
+        self._t = np.full(history, math.inf)
+        self._count = 0
+
+    # ---- parameters ------------------------------------------------------------------------
+    def _ensure(self, n: int) -> None:
+        if self.n == n:
+            return
+        self.n = n
+        self.p = {k: np.full(n, float(getattr(self.default, k))) for k in _FIELDS}
+        self.labels = ["default"] * n
+        self.profiles: dict[str, ResponseParams] = {"default": self.default}
+        self.gain = np.ones(n)
+        self._num = np.zeros(n)
+        self._den = np.zeros(n)
+        self.xs = np.zeros((n, 2))  # shadow slow mode (nominal gain)
+        self.xf = np.zeros((n, 2))  # shadow fast mode
+        self.sh_t = -math.inf
+        self._v = np.zeros((self.size, n, 3))
+        self._a = np.zeros((self.size, n, 3))
+        self._t = np.full(self.size, math.inf)
+        self._count = 0
+        self._last_sample = np.full(n, -math.inf)
+        self.end_xf = np.zeros((n, 2))
+        self.end_xs = np.zeros((n, 2))
+
+    def set_profile(self, i: int, params: ResponseParams, label: str) -> None:
+        """Vehicle ``i`` follows ``params`` (its dialect's profile, or the mission's)."""
+        for k in _FIELDS:
+            self.p[k][i] = float(getattr(params, k))
+        self.labels[i] = label
+        self.profiles[label] = params
+
+    def use_profiles(self, profiles: list[tuple[str, ResponseParams]]) -> None:
+        self._ensure(len(profiles))
+        for i, (label, params) in enumerate(profiles):
+            self.set_profile(i, params, label)
+
+    # ---- history ---------------------------------------------------------------------------
+    def commanded(self, t_effect: float, v_sp: np.ndarray, a_ff: np.ndarray | None = None) -> None:
+        v_sp = np.asarray(v_sp, dtype=float)
+        self._ensure(v_sp.shape[0])
+        a = np.zeros_like(v_sp) if a_ff is None else np.asarray(a_ff, dtype=float)
+        self._advance_shadow(t_effect)
+        self._t = np.roll(self._t, -1)
+        self._v = np.roll(self._v, -1, axis=0)
+        self._a = np.roll(self._a, -1, axis=0)
+        self._t[-1], self._v[-1], self._a[-1] = t_effect, v_sp, a
+        self._count = min(self._count + 1, self.size)
+
+    def _lookup(self, t: np.ndarray, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Setpoints in effect at per-vehicle times ``t`` (before the first: ``fallback``, no ff)."""
+        times = self._t[-self._count:] if self._count else self._t[:0]
+        idx = np.searchsorted(times, t, side="right") - 1
+        known = idx >= 0
+        j = np.maximum(idx, 0) + (self.size - self._count)
+        rows = np.arange(self.n)
+        v = np.where(known[:, None], self._v[j, rows], fallback) if self._count else fallback
+        a = np.where(known[:, None], self._a[j, rows], 0.0) if self._count else np.zeros_like(fallback)
+        return v, a
+
+    def _lag(self) -> np.ndarray:
+        return self.p["delay"] + self.p["shaping_tau"]  # a short shaping lag acts like dead time
+
+    def _advance_shadow(self, t: float) -> None:
+        """Run the open-loop shadow (nominal gain) up to ``t`` on the setpoints sent."""
+        if self._count == 0 or not math.isfinite(self.sh_t):
+            self.sh_t = t
+            return
+        span = min(t - self.sh_t, 2.0)
+        if span <= 0:
+            return
+        m = max(1, int(math.ceil(span / self.step)))
+        dt = span / m
+        for k in range(m):
+            tk = self.sh_t + (k + 0.5) * dt - self._lag()
+            u, a = self._lookup(tk, np.zeros((self.n, 3)))
+            self.xf, self.xs = self._model_step(self.xf, self.xs, u[:, :2], a[:, :2], dt, np.ones(self.n))
+        self.sh_t = t
+
+    def _model_step(self, xf: np.ndarray, xs: np.ndarray, u: np.ndarray, a: np.ndarray, dt: float | np.ndarray,
+                    gain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p = self.p
+        dt_col = np.asarray(dt, dtype=float).reshape(-1, 1) if np.ndim(dt) else dt
+        rate = (gain[:, None] * p["fast_gain"][:, None] * u - xf) / p["fast_tau"][:, None] + p["ff_gain"][:, None] * a
+        norm = np.hypot(rate[:, 0], rate[:, 1])
+        rate = rate * np.minimum(1.0, p["accel_max"] / np.maximum(norm, 1e-9))[:, None]
+        k_s = 1.0 - np.exp(-np.asarray(dt, dtype=float) / p["slow_tau"])
+        xs = xs + (gain[:, None] * p["slow_gain"][:, None] * u - xs) * np.reshape(k_s, (-1, 1))
+        return xf + rate * dt_col, xs
+
+    # ---- prediction ------------------------------------------------------------------------
+    def predict(self, q, v, t_sample, t_target):
+        q = np.array(q, dtype=float)
+        v = np.array(v, dtype=float)
+        n = q.shape[0]
+        self._ensure(n)
+        t_sample = np.asarray(t_sample, dtype=float)
+        self._learn(v, t_sample)
+        moving = np.linalg.norm(v[:, :2], axis=1) > 0.3
+        self.audit.observe(self, q, v, t_sample, moving)
+        h = t_target + self.p["delay"] - t_sample
+        h = np.clip(np.nan_to_num(h, nan=0.0, posinf=0.0, neginf=0.0), 0.0, self.max_horizon)
+        q, v, xf, xs = self._integrate(q, v, t_sample, h)
+        self.end_xf, self.end_xs = xf, xs
+        return q, v
+
+    def _integrate(self, q: np.ndarray, v: np.ndarray, t_sample: np.ndarray, h: np.ndarray):
+        """Model from the samples over per-vehicle horizons ``h``; (q, v, fast, slow) at the end."""
+        xs = self.xs * self.gain[:, None]
+        xf = v[:, :2] - xs
+        if self._count == 0:
+            return q + v * h[:, None], v, xf, xs
+        m = max(1, int(math.ceil(float(h.max(initial=0.0)) / self.step)))
+        dt = h / m
+        t0 = np.where(np.isfinite(t_sample), t_sample, 0.0)
+        k_z = 1.0 - np.exp(-dt / self.p["z_tau"])
+        lag = self._lag()
+        for k in range(m):
+            u, a = self._lookup(t0 + (k + 0.5) * dt - lag, v)
+            v_old = v.copy()
+            xf, xs = self._model_step(xf, xs, u[:, :2], a[:, :2], dt, self.gain)
+            v[:, :2] = xf + xs
+            v[:, 2] = v[:, 2] + (self.p["z_gain"] * u[:, 2] - v[:, 2]) * k_z
+            q += 0.5 * (v_old + v) * dt[:, None]
+        return q, v, xf, xs
+
+    def _learn(self, v: np.ndarray, t_sample: np.ndarray) -> None:
+        """Online gain: measured vs shadow velocity on fresh samples, bounded and forgetting."""
+        fresh = np.isfinite(t_sample) & (t_sample > self._last_sample)
+        if not self.adapt or not fresh.any():
+            self._last_sample = np.where(fresh, t_sample, self._last_sample)
+            return
+        dt = np.where(np.isfinite(self._last_sample), t_sample - self._last_sample, 0.0)
+        self._last_sample = np.where(fresh, t_sample, self._last_sample)
+        shadow = self.xf + self.xs
+        speed2 = np.sum(shadow ** 2, axis=1)
+        resid = np.linalg.norm(v[:, :2] - self.gain[:, None] * shadow, axis=1)
+        use = fresh & (speed2 > ADAPT_MIN_SPEED ** 2) & (resid < ADAPT_MAX_RESIDUAL)
+        forget = np.exp(-np.clip(dt, 0.0, 1.0) / ADAPT_TAU_S)
+        self._num = np.where(fresh, self._num * forget, self._num) + np.where(use, np.sum(v[:, :2] * shadow, axis=1), 0)
+        self._den = np.where(fresh, self._den * forget, self._den) + np.where(use, speed2, 0.0)
+        # Prior of 10 samples at gain 1: a few samples cannot swing it.
+        prior = 10.0 * ADAPT_MIN_SPEED ** 2
+        self.gain = np.clip((self._num + prior) / (self._den + prior), GAIN_MIN, GAIN_MAX)
+
+    # ---- guidance --------------------------------------------------------------------------
+    def compensate(self, v_pred: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        """Horizontal velocity setpoints whose modelled acceleration (with ``u`` as feed-forward)
+        is ``u``, from the modes predicted by the last :meth:`predict`; bounded about the plain
+        law ``v_pred + u·dt`` so a wrong model cannot ask for much more than that."""
+        p, g = self.p, self.gain[:, None]
+        xf, xs = self.end_xf, self.end_xs
+        if xf.shape != v_pred.shape:
+            return v_pred + u * dt
+        fast, slow = g * (p["fast_gain"] / p["fast_tau"])[:, None], g * (p["slow_gain"] / p["slow_tau"])[:, None]
+        want = (xf / p["fast_tau"][:, None] + xs / p["slow_tau"][:, None] + u * (1.0 - p["ff_gain"][:, None]))
+        v_sp = want / np.maximum(fast + slow, 1e-3)
+        plain = v_pred + u * dt
+        bound = np.maximum(0.5, 0.6 * np.linalg.norm(v_pred, axis=1, keepdims=True))
+        delta = v_sp - plain
+        norm = np.linalg.norm(delta, axis=1, keepdims=True)
+        return plain + delta * np.minimum(1.0, bound / np.maximum(norm, 1e-9))
+
+    # ---- report ----------------------------------------------------------------------------
+    def summary(self) -> dict:
+        return {"model": self.name, "profiles": {k: v.as_dict() for k, v in self.profiles.items()
+                                                 if k in self.labels},
+                "vehicle_profile": list(self.labels),
+                "gain_adapted": [round(float(g), 3) for g in self.gain]}

@@ -34,7 +34,7 @@ from dgf_mav.flight.events import EventLog
 from dgf_mav.flight.fleet import Fleet
 from dgf_mav.flight.guidance import Guidance, Limits
 from dgf_mav.flight.options import OPERATOR_COMMANDS, FlightOptions, Observer
-from dgf_mav.flight.predictor import bind_profiles, make_predictor
+from dgf_mav.flight.predictor import bind_profiles, make_predictor, predictor_summary
 from dgf_mav.flight import phases
 from dgf_mav.flight.readiness import wait_ready
 from dgf_mav.flight.roster import Roster
@@ -404,7 +404,7 @@ class Flight:
 
     def _finish(self, wall_time: float) -> dict[str, Any]:
         link = self.fleet.link_summary(tlog_frames=self.tlog.frames if self.tlog else 0)
-        extra = dict(mission=self.mission.name, algo=self.opt.algo, predictor=self.predictor.name,
+        extra = dict(mission=self.mission.name, algo=self.opt.algo, predictor=predictor_summary(self.predictor),
                      time_scale=self.opt.time_scale, dt=self.mission.control.dt, wall_time_s=round(wall_time, 3),
                      loop=self.stats.summary(), link=link, excluded=self.roster.summary(),
                      aborted=self.abort_reason, error=self.error, rejected_commands=self.rejected_commands,

@@ -59,5 +59,5 @@ def test_n28_fails_without_prediction_at_30ms(tmp_path) -> None:
     m = metrics(out)
     assert res.returncode == 1
     assert not m["success"]
-    assert m["predictor"] == "none"
+    assert m["predictor"]["model"] == "none"
     assert m["wall_crashes"] > 0 or m["collisions"] > 0 or m["passed"] < 28

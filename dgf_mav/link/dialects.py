@@ -15,10 +15,27 @@ setpoints outside GUIDED and a velocity target would cut its takeoff short, so i
 until it has climbed), ``retry_offboard`` (ArduCopter refuses GUIDED with MAV_RESULT_FAILED
 until its position estimate is good, which can lag the pre-arm bit: keep asking until the
 ready timeout), ``needs_takeoff_command``.
+
+Setpoints (:meth:`Dialect.wire_setpoint`) mean different things to the two autopilots. PX4
+takes the acceleration as a feed-forward of the velocity it is given. ArduCopter's GUIDED
+(``ModeGuided::velaccel_control_run`` -> ``AC_PosControl::input_vel_accel_xy``) treats
+velocity + acceleration as a trajectory: it keeps integrating the acceleration into its
+target velocity at 400 Hz until the next setpoint, or for GUID_TIMEOUT (3 s) if none comes.
+Measured on ArduCopter 4.7 SITL (hovering, 20 Hz setpoints ``v = v_measured + u*dt``,
+``a = u = 2 m/s^2``, speed clamped at 5 m/s): 6.17 m/s (6.41 at 5 Hz), because the
+acceleration keeps pushing past the clamp; one setpoint ``v = 1, a = 1`` then silence reached
+4.0 m/s after 3.5 s. Velocity alone loses the acceleration instead: the same ``v`` without
+``a`` reached 0.86 m/s in 7.7 s (ArduCopter follows a velocity step with 63 % at 0.93 s,
+90 % at 1.5 s, so ``u*dt`` ahead of the measured velocity yields ~u*dt/0.9 s). So ArduPilot
+gets velocity only, led by the acceleration over its response time,
+``v + a*velocity_lead_s``, and clamped to the speed limit: 0 -> 4.4 m/s in 2.2 s (2 m/s^2 as
+asked), peak 5.08 m/s at a 5 m/s limit, and a stalled stream leaves a velocity, not an
+acceleration, being integrated.
 """
 from __future__ import annotations
 
 import enum
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
@@ -54,6 +71,24 @@ class Dialect(ABC):
     setpoints_before_offboard: bool = True
     retry_offboard: bool = False
     aliases: dict[int, Mode] = field(default_factory=dict)  # more custom_modes that mean a Mode
+    # Seconds of acceleration folded into the velocity (0: the acceleration goes in its own
+    # fields, as a feed-forward); only with a velocity-only type_mask.
+    velocity_lead_s: float = 0.0
+
+    def wire_setpoint(self, vel: tuple[float, float, float], acc: tuple[float, float, float],
+                      max_speed: float = math.inf) -> tuple[int, tuple[float, float, float], tuple[float, float, float]]:
+        """``(type_mask, velocity, acceleration)`` as this autopilot must get them for the
+        flight's "fly ``vel``, accelerating at ``acc``"; the horizontal speed never exceeds
+        ``max_speed`` (nor the speed already asked for, if that is higher)."""
+        if self.velocity_lead_s <= 0.0:
+            return self.type_mask, vel, acc
+        lead = self.velocity_lead_s
+        vn, ve = vel[0] + acc[0] * lead, vel[1] + acc[1] * lead
+        limit = max(max_speed, math.hypot(vel[0], vel[1]))
+        speed = math.hypot(vn, ve)
+        if speed > limit:
+            vn, ve = vn * limit / speed, ve * limit / speed
+        return self.type_mask, (vn, ve, vel[2] + acc[2] * lead), (0.0, 0.0, 0.0)
 
     @abstractmethod
     def set_mode_params(self, mode: Mode) -> tuple[float, float, float]:
@@ -98,8 +133,14 @@ PX4_OFF = ("ATTITUDE", "HIGHRES_IMU", "ATTITUDE_QUATERNION", "ODOMETRY", "ALTITU
 
 
 def telemetry_plan(position_hz: float) -> dict[str, float]:
+    # GPS_RAW_INT at 1 Hz: the fix a booting vehicle still waits for, shown to the operator.
     return {"LOCAL_POSITION_NED": position_hz, "GLOBAL_POSITION_INT": 2.0, "SYS_STATUS": 2.0,
-            "EXTENDED_SYS_STATE": 2.0, "HEARTBEAT": 1.0, "HOME_POSITION": 0.5}
+            "EXTENDED_SYS_STATE": 2.0, "HEARTBEAT": 1.0, "HOME_POSITION": 0.5, "GPS_RAW_INT": 1.0}
+
+
+# ArduPilot's EKF_STATUS_REPORT (ardupilotmega dialect): its flags say when GUIDED will be
+# accepted, which is what a cold ArduCopter is waiting for (session.estimator_ok).
+EKF_STATUS_REPORT_ID = 193
 
 
 # Simulator truth, for scoring SITL flights (dgf_mav.link.truth): PX4 SIH fills
@@ -132,9 +173,11 @@ class ArduPilotDialect(Dialect):
     needs_takeoff_command: bool = True
     setpoints_before_offboard: bool = False
     retry_offboard: bool = True
-    # Velocity + acceleration (0x0C07): ArduCopter >= 4.1 maps any position-ignored mask to
-    # ModeGuided::set_vel_accel (GCS_Mavlink.cpp); older Copter needs TYPE_MASK_VEL.
-    type_mask: int = TYPE_MASK_VEL_ACCEL
+    # Velocity only, the acceleration folded in over ArduCopter's velocity response time
+    # (63 % of a step at 0.93 s on 4.7 SITL with the default PSC/WPNAV parameters): see the
+    # module docstring for why not velocity + acceleration.
+    type_mask: int = TYPE_MASK_VEL
+    velocity_lead_s: float = 0.9
 
     def set_mode_params(self, mode: Mode) -> tuple[float, float, float]:
         return float(MODE_FLAG_CUSTOM), float(self.modes[mode]), 0.0
@@ -147,7 +190,7 @@ def ardupilot(position_hz: float = 50.0) -> ArduPilotDialect:
     return ArduPilotDialect(
         modes={Mode.OFFBOARD: 4, Mode.HOLD: 17, Mode.LAND: 9, Mode.RTL: 6, Mode.POSCTL: 16},
         aliases={5: Mode.HOLD},
-        streams=_rate_plan({**telemetry_plan(position_hz), "SIM_STATE": TRUTH_HZ}),
+        streams={**_rate_plan({**telemetry_plan(position_hz), "SIM_STATE": TRUTH_HZ}), EKF_STATUS_REPORT_ID: 2.0},
     )
 
 

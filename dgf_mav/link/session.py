@@ -10,6 +10,13 @@ away, 100 m/s) or whose vehicle clock jumps are refused and counted by reason
 (:mod:`dgf_mav.link.plausibility`): the controller must not fly the swarm on them. Once the
 flight is armed the vehicle's origin is frozen, so a late or forged GPS_GLOBAL_ORIGIN cannot
 teleport it in the mission frame.
+
+Readiness is judged from what real autopilots say while they boot: besides heartbeat,
+position, origin and the SYS_STATUS pre-arm bit, ArduPilot's EKF_STATUS_REPORT (its
+GUIDED mode is refused until the EKF has an absolute horizontal position, 30-45 s after a
+cold start, later than the pre-arm bit), the GPS fix, and the last PreArm STATUSTEXT, so
+the operator sees *what* a vehicle waits for and the ready wait can tell progress from a
+stuck vehicle (:meth:`VehicleSession.progress_key`).
 """
 from __future__ import annotations
 
@@ -23,6 +30,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from dgf_mav.errors import NotConnected
+from dgf_mav.link.boot import EKF_STATUS_REPORT, BootState
 from dgf_mav.link.clock import ScaledClock
 from dgf_mav.link.codec import DISABLED, MavCodec, SigningConfig
 from dgf_mav.link.commands import CommandSender, RetryPolicy
@@ -47,7 +55,7 @@ WANTED = frozenset({
     M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, M.MAVLINK_MSG_ID_COMMAND_ACK,
     M.MAVLINK_MSG_ID_TIMESYNC, M.MAVLINK_MSG_ID_HOME_POSITION, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
-    M.MAVLINK_MSG_ID_STATUSTEXT, *TRUTH_MESSAGES,
+    M.MAVLINK_MSG_ID_STATUSTEXT, M.MAVLINK_MSG_ID_GPS_RAW_INT, EKF_STATUS_REPORT, *TRUTH_MESSAGES,
 })
 PREARM_BIT = M.MAV_SYS_STATUS_PREARM_CHECK
 _NOT_VEHICLES = {M.MAV_TYPE_GCS, M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_TYPE_GIMBAL, M.MAV_TYPE_CAMERA, M.MAV_TYPE_ADSB}
@@ -83,7 +91,9 @@ class VehicleSession:
         self.frame = frame
         self.codec = MavCodec(sysid=sysid, compid=compid, signing=signing, wanted=WANTED)
         self.tlog = tlog
+        self.rx_taps: list[Callable[[bytes], None]] = []  # see every received datagram (GCS mirror, loss meter)
         self.position_hz = position_hz
+        self.max_speed = math.inf  # horizontal m/s no setpoint may exceed (the flight sets the mission's)
         self.on_event = on_event or (lambda kind, data: None)
         self.label = f"vehicle {index} ({endpoint})"
         self.channel: Channel | None = None
@@ -112,7 +122,8 @@ class VehicleSession:
         self._local_refs: deque[tuple[int, np.ndarray]] = deque(maxlen=64)
         self._timesync_sent: deque[int] = deque(maxlen=16)
         self._timesync_answered = False
-        self.statustext: deque[str] = deque(maxlen=8)
+        self.boot = BootState()
+        self.statustext = self.boot.statustext
         self._handlers = {
             M.MAVLINK_MSG_ID_HEARTBEAT: self._on_heartbeat,
             M.MAVLINK_MSG_ID_SYS_STATUS: self._on_sys_status,
@@ -124,6 +135,8 @@ class VehicleSession:
             M.MAVLINK_MSG_ID_HOME_POSITION: self._on_home,
             M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self._on_ext_state,
             M.MAVLINK_MSG_ID_STATUSTEXT: self._on_statustext,
+            M.MAVLINK_MSG_ID_GPS_RAW_INT: lambda msg, now: self.boot.on_gps_raw(msg),
+            EKF_STATUS_REPORT: lambda msg, now: self.boot.on_ekf_status(msg),
         }
         if truth is not None:
             for msgid in TRUTH_MESSAGES:
@@ -147,6 +160,11 @@ class VehicleSession:
     def _on_datagram(self, data: bytes) -> None:
         if self.tlog is not None:
             self.tlog.write(data)
+        for tap in self.rx_taps:
+            try:
+                tap(data)
+            except Exception:  # noqa: BLE001 - a watcher's bug must not cost the link its telemetry
+                self._reject("tap_error")
         now = self.clock.now()
         handlers = self._handlers
         for msg in self.codec.decode(data):
@@ -302,7 +320,8 @@ class VehicleSession:
 
     def _on_statustext(self, msg, now: float) -> None:
         text = msg.text if isinstance(msg.text, str) else bytes(msg.text).decode(errors="replace")
-        self.statustext.append(text.rstrip("\x00"))
+        text = text.rstrip("\x00")
+        self.boot.on_text(text)
         if msg.severity <= M.MAV_SEVERITY_WARNING:
             self.on_event("statustext", {"uav": self.index, "severity": int(msg.severity), "text": text.rstrip("\x00")})
 
@@ -315,6 +334,11 @@ class VehicleSession:
     def has_origin(self) -> bool:
         return bool(self.table.offset_known[self.index])
 
+    @property
+    def estimator_ok(self) -> bool | None:
+        """ArduPilot: the EKF can fly GUIDED; ``None`` without EKF_STATUS_REPORT (PX4, the mock)."""
+        return self.boot.estimator_ok
+
     def missing(self) -> list[str]:
         """What this vehicle still lacks before the flight can start ([] = ready)."""
         out = []
@@ -326,7 +350,23 @@ class VehicleSession:
             out.append("origin")
         if self.prearm_ok is not True:
             out.append("pre-arm checks" if self.prearm_ok is False else "SYS_STATUS")
+        if self.estimator_ok is False:
+            out.append("estimator")
         return out
+
+    def waiting_for(self) -> list[str]:
+        """:meth:`missing` with what the vehicle itself says about it, for the operator."""
+        out = []
+        for item in self.missing():
+            detail = self.boot.detail(item) if self.target is not None else ""
+            out.append(f"{item} ({detail})" if detail else item)
+        return out
+
+    def progress_key(self) -> tuple:
+        """Changes whenever the vehicle visibly gets nearer to ready: what is missing, the EKF
+        flags, the GPS fix, a STATUSTEXT not seen before. Heartbeats alone are not progress: a
+        vehicle stuck on a failed pre-arm check heartbeats for ever."""
+        return (tuple(self.missing()), *self.boot.key())
 
     # ---- sending ----------------------------------------------------------------------------
     def _time_boot_ms(self) -> int:
@@ -343,10 +383,14 @@ class VehicleSession:
         self.send(self.codec.mav.timesync_encode(0, ts1))
 
     def send_setpoint(self, vel: tuple[float, float, float], acc: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
-        """Velocity + acceleration feed-forward in LOCAL_NED (frame-independent for NED frames)."""
+        """Velocity with acceleration in LOCAL_NED (frame-independent for NED frames), in the
+        form this vehicle's autopilot reads as meant (:meth:`Dialect.wire_setpoint`)."""
         if self.target is None:
             return
-        mask = self.dialect.type_mask if self.dialect else 0x0C07
+        if self.dialect is not None:
+            mask, vel, acc = self.dialect.wire_setpoint(vel, acc, self.max_speed)
+        else:
+            mask = 0x0C07
         self.send(self.codec.mav.set_position_target_local_ned_encode(
             self._time_boot_ms(), self.target[0], self.target[1], M.MAV_FRAME_LOCAL_NED, mask,
             0.0, 0.0, 0.0, vel[0], vel[1], vel[2], acc[0], acc[1], acc[2], 0.0, 0.0))

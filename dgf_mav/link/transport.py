@@ -6,7 +6,7 @@ The transport calls ``on_datagram(bytes)`` from the event loop as bytes arrive; 
 decodes in place. Tests swap in :class:`MockTransport` (an in-memory peer) or wrap any
 transport in :class:`LossyTransport` to drop and delay datagrams without patching sockets.
 
-Stream transports (TCP) deliver one MAVLink frame per call, reassembled from the byte stream,
+Stream transports (TCP, serial) deliver one MAVLink frame per call, reassembled from the byte stream,
 so sessions never see the difference between UDP and TCP.
 """
 from __future__ import annotations
@@ -98,12 +98,16 @@ class UdpChannel:
         self.confirmed = True
 
     def send(self, data: bytes) -> None:
+        self.send_to(data, self.peer)
+
+    def send_to(self, data: bytes, addr: tuple | None) -> None:
+        """Send to one address (a shared link answers each vehicle where its frames came from)."""
         tr = self.sock_transport
-        if tr is None or self.peer is None or tr.is_closing():
+        if tr is None or addr is None or tr.is_closing():
             self.unsent += 1
             return
         try:
-            tr.sendto(data, self.peer)
+            tr.sendto(data, addr)
             self.sent += 1
         except OSError:
             self.errors += 1
@@ -244,14 +248,31 @@ class TcpTransport:
 
 
 class NetworkTransport:
-    """The default: UDP for ``udpin``/``udpout``, TCP for ``tcp``."""
+    """The default: UDP for ``udpin``/``udpout``, TCP for ``tcp``, a serial port for ``serial``;
+    endpoints of a shared link (several vehicles on one URL) open it once
+    (:mod:`dgf_mav.link.shared`)."""
 
     def __init__(self) -> None:
+        from dgf_mav.link.serial import SerialTransport
+        from dgf_mav.link.shared import SharedTransport
+
         self.udp = UdpTransport()
         self.tcp = TcpTransport()
+        self.serial = SerialTransport()
+        self.shared = SharedTransport(_ByMode(self))
 
     async def open(self, endpoint: Endpoint, on_datagram: OnDatagram) -> Channel:
-        return await (self.tcp if endpoint.mode == "tcp" else self.udp).open(endpoint, on_datagram)
+        return await self.shared.open(endpoint, on_datagram)
+
+
+class _ByMode:
+    def __init__(self, net: NetworkTransport) -> None:
+        self.net = net
+
+    async def open(self, endpoint: Endpoint, on_datagram: OnDatagram) -> Channel:
+        net = self.net
+        inner = net.tcp if endpoint.mode == "tcp" else net.serial if endpoint.mode == "serial" else net.udp
+        return await inner.open(endpoint, on_datagram)  # type: ignore[attr-defined]
 
 
 class MockChannel:

@@ -119,27 +119,40 @@ def start_launcher(mission: Path, autopilots: str, count: int, out_dir: Path, *,
                "--out", str(out_dir))
     if speedup != 1.0:
         args += ["--speedup", f"{speedup:g}"]
-    proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, cwd=REPO)
+    proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=REPO)
     lines: list[str] = []
-    deadline = time.monotonic() + timeout
+    try:
+        return _wait_ready(proc, lines, (str(mission), autopilots, count, speedup), out_dir, count, timeout)
+    except BaseException:
+        if proc.poll() is None:  # never leave a launcher (and its swarm) behind a failed start
+            proc.terminate()
+            try:
+                proc.wait(30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        raise
+
+
+def _wait_ready(proc: subprocess.Popen, lines: list[str], key: tuple, out_dir: Path, count: int,
+                timeout: float) -> RunningSwarm:
     assert proc.stdout is not None
     os.set_blocking(proc.stdout.fileno(), False)
+    deadline = time.monotonic() + timeout
     buf = ""
     while time.monotonic() < deadline:
-        chunk = proc.stdout.read() or ""
-        buf += chunk
+        chunk = proc.stdout.read()  # binary, non-blocking: None when nothing is there
+        if chunk:
+            buf += chunk.decode(errors="replace")
         while "\n" in buf:
             line, buf = buf.split("\n", 1)
             lines.append(line)
             if line.startswith("ready:"):
                 url = line.split("--connect ", 1)[1].split()[0]
-                return RunningSwarm((str(mission), autopilots, count, speedup), proc, out_dir, url, count, lines)
+                return RunningSwarm(key, proc, out_dir, url, count, lines)
         if proc.poll() is not None and not chunk:
             pytest.fail(f"dgf-mav sitl exited with {proc.returncode}: {' | '.join(lines + [buf])}")
         time.sleep(0.1)
-    proc.kill()
-    proc.wait()
     pytest.fail(f"dgf-mav sitl not ready within {timeout:g} s: {' | '.join(lines)}")
 
 

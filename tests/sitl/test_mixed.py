@@ -40,14 +40,17 @@ def _swarm(sitl_swarms):
 
 
 def _land(ports: list[int], timeout: float = 90.0) -> None:
-    """Land every vehicle (MAV_CMD_NAV_LAND) and wait until all are disarmed, so the next
-    flight starts from the ground."""
+    """Land every vehicle still armed (MAV_CMD_NAV_LAND) and wait until all are disarmed, so
+    the next flight starts from the ground. One already disarmed gets no command: a PX4 told
+    to land on the ground stays in Land mode."""
     conns = [mavutil.mavlink_connection(f"udpin:127.0.0.1:{p}", source_system=254, source_component=191,
                                         dialect="common") for p in ports]
     try:
-        for c in conns:
-            assert c.wait_heartbeat(timeout=15) is not None
-        armed = {i: True for i in range(len(conns))}
+        armed = {}
+        for i, c in enumerate(conns):
+            hb = c.wait_heartbeat(timeout=15)
+            assert hb is not None, f"no heartbeat on udp {ports[i]}"
+            armed[i] = bool(hb.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         deadline = time.monotonic() + timeout
         next_send = 0.0
         while any(armed.values()) and time.monotonic() < deadline:
@@ -83,6 +86,7 @@ def test_mixed_4_px4_4_ardupilot_two_holes(tmp_path: Path, sitl_swarms) -> None:
 @pytest.mark.timeout(420)
 def test_operator_abort_leaves_every_real_vehicle_holding(tmp_path: Path, sitl_swarms) -> None:
     swarm = _swarm(sitl_swarms)
+    _land(swarm.ports)  # from the ground, whatever the test before left (ArduCopter takes off only there)
     rec = tmp_path / "rec"
     proc = start_fly(str(MISSION), "--connect", swarm.url, *READY, "--out", str(rec), "--quiet")
     try:
@@ -108,17 +112,17 @@ def test_operator_abort_leaves_every_real_vehicle_holding(tmp_path: Path, sitl_s
             assert mode == PX4_HOLD, f"udp {o.port}: PX4 mode {mode:#x}, not Hold"
         else:
             assert mode in ARDUPILOT_HOLD, f"udp {o.port}: ArduCopter mode {mode}, not BRAKE/LOITER"
-        alt = o.truth_array()[:, 3].min() - ORIGIN[2]
+        alt = o.truth_array()[:, 3].min()  # metres above the mission origin
         assert alt > 5.0, f"udp {o.port} at {alt:.1f} m"
         print(f"[sitl] hold udp {o.port}: drift {o.drift_m():.2f} m over 5 s")
         assert o.drift_m() < 1.0, f"udp {o.port} drifted {o.drift_m():.2f} m in 5 s"
-    _land(swarm.ports)
 
 
 @pytest.mark.sitl("px4", "ardupilot")
 @pytest.mark.timeout(420)
 def test_kill9_of_fly_leaves_real_vehicles_to_their_failsafes(tmp_path: Path, sitl_swarms) -> None:
     swarm = _swarm(sitl_swarms)
+    _land(swarm.ports)
     rec = tmp_path / "rec"
     proc = start_fly(str(MISSION), "--connect", swarm.url, *READY, "--out", str(rec), "--quiet")
     try:

@@ -157,8 +157,10 @@ class ResponsePredictor:
         self.end_xf, self.end_xs = xf, xs
         return q, v
 
-    def _integrate(self, q: np.ndarray, v: np.ndarray, t_sample: np.ndarray, h: np.ndarray):
-        """Model from the samples over per-vehicle horizons ``h``; (q, v, fast, slow) at the end."""
+    def _integrate(self, q: np.ndarray, v: np.ndarray, t_sample: np.ndarray, h: np.ndarray,
+                   marks: dict[int, list] | None = None):
+        """Model from the samples over per-vehicle horizons ``h``; (q, v, fast, slow) at the end.
+        ``marks``: substep number -> list that receives a copy of ``q`` after that substep."""
         xs = self.xs * self.gain[:, None]
         xf = v[:, :2] - xs
         if self._count == 0:
@@ -175,6 +177,8 @@ class ResponsePredictor:
             v[:, :2] = xf + xs
             v[:, 2] = v[:, 2] + (self.p["z_gain"] * u[:, 2] - v[:, 2]) * k_z
             q += 0.5 * (v_old + v) * dt[:, None]
+            if marks is not None and k + 1 in marks:
+                marks[k + 1].append(q.copy())
         return q, v, xf, xs
 
     def _learn(self, v: np.ndarray, t_sample: np.ndarray) -> None:

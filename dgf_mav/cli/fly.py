@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from dgf_mav.cli.args import add_common, default_out_dir, positive_float, positive_int
+from dgf_mav.cli.view import FanOut, add_view_flags, attach_view, live_view, view_access
 from dgf_mav.errors import InputError, LinkError
 from dgf_mav.flight.flight import Flight, FlightOptions
 from dgf_mav.link.codec import SigningConfig
@@ -65,6 +66,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     from dgf_mav.cli.sitl import add_sitl_source_args
 
     add_sitl_source_args(sitl, fly=True)
+    add_view_flags(p)
+    gcs = p.add_argument_group("ground station alongside")
+    gcs.add_argument("--forward", metavar="URL", help="mirror every vehicle's MAVLink to a ground station, one UDP "
+                     "link per vehicle (e.g. udpout://127.0.0.1:14550 for QGroundControl); read only")
+    gcs.add_argument("--forward-writable", action="store_true",
+                     help="also pass what the ground station sends on to the vehicles (a second commander!)")
     mock = p.add_argument_group("embedded mock swarm (only without --connect)")
     mock.add_argument("--mock-loss", type=_fraction, default=0.0, metavar="P", help="datagram loss, both ways")
     mock.add_argument("--mock-delay", type=float, default=0.0, metavar="MS",
@@ -115,6 +122,13 @@ def run_fly(args: argparse.Namespace) -> int:
         except ValueError as err:
             raise InputError(f"--mqtt: {err}") from None
     endpoints = resolve_endpoints(args, mission, mission.swarm.count)
+    args.view_access = view_access(args)  # bad view or forward flags: exit 2 before anything flies
+    if args.forward_writable and not args.forward:
+        raise InputError("--forward-writable needs --forward")
+    if args.forward:
+        from dgf_mav.flight.forward import parse_forward_url
+
+        parse_forward_url(args.forward)
 
     out = args.out or default_out_dir(mission.name)
     options = FlightOptions(
@@ -139,6 +153,10 @@ def run_fly(args: argparse.Namespace) -> int:
         print(f"  excluded: {listed}")
     if metrics.get("aborted"):
         print(f"  aborted: {metrics['aborted']}")
+    if metrics.get("forward"):
+        f = metrics["forward"]
+        print(f"  forward: {f['datagrams']} datagrams to {f['to']}; from the station {f['from_station']}, "
+              f"relayed {f['relayed']}, dropped (read only) {f['dropped_readonly']}")
     print(f"  record: {out}/")
     if metrics.get("sitl_error"):
         raise LinkError(metrics["sitl_error"])
@@ -175,6 +193,7 @@ async def _fly(args: argparse.Namespace, mission: Any, endpoints: list[Endpoint]
     status = StatusView(quiet=args.quiet)
     sitl = None
     async with contextlib.AsyncExitStack() as stack:
+        hub = await stack.enter_async_context(live_view(args.view_access, mission))
         if sitl_plan is not None:
             from dgf_mav.sitl.embedded import EmbeddedSitl
 
@@ -190,9 +209,26 @@ async def _fly(args: argparse.Namespace, mission: Any, endpoints: list[Endpoint]
         bridge = None
         if mqtt_cls is not None:
             bridge = await stack.enter_async_context(mqtt_cls(args.mqtt, mission.name))
-        flight = Flight(mission, endpoints, options=options, out_dir=out, status=status,
-                        observer=_BridgeObserver(bridge) if bridge is not None else None)
+        taps, meter, forwarder = [], None, None
+        if hub is not None:
+            from dgf_mav.view.health import LinkMeter
+
+            meter = LinkMeter(len(endpoints))
+            taps.append(meter.tap)
+        if args.forward:
+            from dgf_mav.flight.forward import GcsForwarder
+
+            forwarder = await stack.enter_async_context(GcsForwarder(
+                args.forward, len(endpoints), writable=args.forward_writable,
+                to_vehicle=lambda i, data: flight.sessions[i].channel.send(data)))
+            taps.append(forwarder.tap)
+            status.log(f"forwarding {len(endpoints)} vehicle links to {forwarder.endpoint}"
+                       + ("" if args.forward_writable else " (read only)"))
+        flight = Flight(mission, endpoints, options=options, out_dir=out, status=status, rx_taps=taps,
+                        observer=FanOut.of(_BridgeObserver(bridge) if bridge is not None else None, hub))
         stack.callback(status.close)
+        if hub is not None:
+            stack.callback(attach_view(hub, flight, meter).cancel)
         if bridge is not None:
             pump = asyncio.create_task(_pump_commands(bridge, flight))
             stack.callback(pump.cancel)
@@ -200,6 +236,8 @@ async def _fly(args: argparse.Namespace, mission: Any, endpoints: list[Endpoint]
             watcher = asyncio.create_task(sitl.watch(lambda message: flight.abort(f"SITL instance died: {message}")))
             stack.callback(watcher.cancel)
         result = await _run_with_signals(flight, status)
+        if forwarder is not None:
+            result = {**result, "forward": {"to": str(forwarder.endpoint), **forwarder.stats.as_dict()}}
         if sitl is not None and sitl.failed():
             result = {**result, "sitl_error": sitl.failed()}
         return result

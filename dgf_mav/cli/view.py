@@ -65,20 +65,33 @@ def view_access(args: argparse.Namespace) -> Any:
 
 
 class FanOut:
-    """Several observers of one flight (MQTT and the page); one failing never stops another."""
+    """Several observers of one flight (MQTT and the page): each gets every call, and the first
+    error is raised after all were served, so the flight counts it and no observer misses out."""
 
     def __init__(self, *observers: Any) -> None:
         self.observers = [o for o in observers if o is not None]
 
-    def on_state(self, snapshot: dict[str, Any]) -> None:
+    @classmethod
+    def of(cls, *observers: Any) -> Any:
+        """The observer to hand a flight: None for none (the flight then builds no snapshots)."""
+        present = [o for o in observers if o is not None]
+        return None if not present else present[0] if len(present) == 1 else cls(*present)
+
+    def _each(self, name: str, data: dict[str, Any]) -> None:
+        error: Exception | None = None
         for o in self.observers:
-            with contextlib.suppress(Exception):
-                o.on_state(snapshot)
+            try:
+                getattr(o, name)(data)
+            except Exception as err:  # noqa: BLE001 - re-raised below, after the others
+                error = error or err
+        if error is not None:
+            raise error
+
+    def on_state(self, snapshot: dict[str, Any]) -> None:
+        self._each("on_state", snapshot)
 
     def on_event(self, event: dict[str, Any]) -> None:
-        for o in self.observers:
-            with contextlib.suppress(Exception):
-                o.on_event(event)
+        self._each("on_event", event)
 
 
 @contextlib.asynccontextmanager

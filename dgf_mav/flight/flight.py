@@ -20,7 +20,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import time
-from collections.abc import Awaitable
+from collections.abc import Awaitable, Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -70,6 +70,7 @@ class Flight:
         transport: Transport | None = None,
         observer: Observer | None = None,
         status: StatusView | None = None,
+        rx_taps: Sequence[Callable[[int], Callable[[bytes], None]]] = (),
     ) -> None:
         if len(endpoints) != mission.swarm.count:
             mission = mission.with_overrides(**{"swarm.count": len(endpoints)})
@@ -102,6 +103,7 @@ class Flight:
                                observer=observer)
         self.roster = Roster(n, self.event)
         self.fleet = Fleet([], self.clock)
+        self._rx_taps = list(rx_taps)  # per vehicle index: who else sees its datagrams (GCS mirror, loss meter)
         self.record: RecordWriter | None = None
         self.tlog: TlogWriter | None = None
         # flight state, read by the loop every cycle
@@ -240,6 +242,7 @@ class Flight:
                 signing=self.opt.signing, sysid=self.opt.sysid, compid=self.opt.compid, tlog=self.tlog,
                 retry=self.opt.retry, position_hz=self.opt.position_hz, on_event=self._link_event,
                 truth=self.truth))
+            self.fleet.sessions[-1].rx_taps.extend(make(i) for make in self._rx_taps)
         await self.fleet.open()
 
     def _spawn(self, coro: Awaitable[Any], name: str) -> asyncio.Task:

@@ -69,7 +69,8 @@ def js(driver: Any, expr: str) -> Any:
     return driver.execute_script(f"return ({expr});")
 
 
-def wait_for(cond: Callable[[], Any], timeout: float, what: str, *, every: float = 0.1) -> Any:
+def wait_for(cond: Callable[[], Any], timeout: float, what: str, *, every: float = 0.1,
+             detail: Callable[[], Any] | None = None) -> Any:
     deadline = time.monotonic() + timeout
     last_error: Exception | None = None
     while time.monotonic() < deadline:
@@ -80,8 +81,14 @@ def wait_for(cond: Callable[[], Any], timeout: float, what: str, *, every: float
         except Exception as err:  # the page may be between loads
             last_error = err
         time.sleep(every)
+    shown = ""
+    if detail is not None:
+        try:
+            shown = f"; {detail()}"
+        except Exception as err:  # noqa: BLE001 - the detail is only for the message
+            shown = f"; (no detail: {err!r})"
     raise AssertionError(f"timed out after {timeout:g} s waiting for {what}" +
-                         (f" (last error: {last_error!r})" if last_error else ""))
+                         (f" (last error: {last_error!r})" if last_error else "") + shown)
 
 
 def pixel(driver: Any, x: float, y: float) -> tuple[int, int, int]:

@@ -1,0 +1,149 @@
+"""What ArduCopter streams, and how its readiness shows on the wire while it boots.
+
+Measured on ArduCopter SITL (V4.7.0-dev, cold start, simulated seconds since boot):
+HEARTBEAT system_status BOOT then STANDBY (ACTIVE once flying); GPS_RAW_INT fix_type 6 with
+10 satellites from its first report; "EKF3 IMU0/IMU1 origin set" and "Field Elevation Set"
+at ~20 s; SYS_STATUS gains the AHRS bit (~22.5 s) then the pre-arm-check health bit
+(~23.5 s); EKF_STATUS_REPORT flags 0xa7 (attitude, velocities, vertical position, constant
+position mode) until "EKF3 IMU0 is using GPS" at ~41.3 s, then 0x33f (horizontal positions
+and their predictions): GUIDED and arming in GUIDED become possible then. The mock keeps
+the order and the proportions, scaled to its own ``BootTiming.ready``.
+
+Stream groups (REQUEST_DATA_STREAM, and ArduPilot's SRn_* rates) are ArduPilot's lists,
+restricted to what the mock builds; SIMSTATE (the simulator's truth) and AHRS2 are in
+EXTRA1. A group request overrides earlier SET_MESSAGE_INTERVAL rates of its members, as
+measured.
+"""
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from pymavlink.dialects.v20 import ardupilotmega as apm
+from pymavlink.dialects.v20 import common as mavlink
+
+from mock_autopilot import streams
+
+if TYPE_CHECKING:
+    from mock_autopilot.autopilot import Vehicle
+
+__all__ = ["BUILDERS", "GROUPS", "Readiness", "ekf_status_report", "ahrs2", "simstate"]
+
+M = mavlink
+# Fractions of BootTiming.ready at which each step was seen on real SITL (41.5 s to ready).
+ORIGIN_AT = 19.9 / 41.5
+AHRS_AT = 22.5 / 41.5
+PREARM_AT = 23.5 / 41.5
+EKF_BEFORE_GPS = 0xA7
+EKF_USING_GPS = 0x33F
+# SYS_STATUS sensor words as real ArduCopter SITL reported them (present, enabled, health).
+SENSORS_PRESENT = 0x5371FC2F
+ENABLED_BOOT, ENABLED_AHRS, ENABLED_ARMED = 0x52419C2F, 0x52619C2F, 0x5361FC2F
+HEALTH_BOOT, HEALTH_AHRS, HEALTH_PREARM, HEALTH_ARMED = 0x47519C2F, 0x47719C2F, 0x57719C2F, 0x5771FC2F
+
+
+class Readiness:
+    """Where a booting ArduCopter is on its way to a position estimate; emits its status texts."""
+
+    STEPS = ("origin", "ahrs", "prearm", "gps")
+
+    def __init__(self, ready_s: float) -> None:
+        self.ready_s = ready_s
+        self.done: set[str] = set()
+
+    def at(self, since_boot: float) -> set[str]:
+        r = self.ready_s
+        times = {"origin": ORIGIN_AT * r, "ahrs": AHRS_AT * r, "prearm": PREARM_AT * r, "gps": r}
+        return {step for step, t in times.items() if since_boot >= t}
+
+    def texts(self, since_boot: float, field_alt: float) -> list[str]:
+        """Status texts of the steps reached since the last call, in ArduCopter's words."""
+        new = self.at(since_boot) - self.done
+        self.done |= new
+        out: list[str] = []
+        if "origin" in new:
+            out += ["EKF3 IMU0 origin set", f"Field Elevation Set: {field_alt:.0f}m", "EKF3 IMU1 origin set"]
+        if "gps" in new:
+            out += ["EKF3 IMU0 is using GPS", "EKF3 IMU1 is using GPS"]
+        return out
+
+
+def _steps(v: "Vehicle", now: float) -> set[str]:
+    return v.readiness.at(now - v.boot_time)  # type: ignore[attr-defined]
+
+
+def sys_status(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
+    steps = _steps(v, now)
+    if v.armed:
+        enabled, health = ENABLED_ARMED, HEALTH_ARMED
+    elif "ahrs" in steps:
+        enabled, health = ENABLED_AHRS, HEALTH_PREARM if "prearm" in steps else HEALTH_AHRS
+    else:
+        enabled, health = ENABLED_BOOT, HEALTH_BOOT
+    return M.MAVLink_sys_status_message(SENSORS_PRESENT, enabled, health, 250 if v.armed else 0, 12600,
+                                        1000 if v.armed else 0, 100, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+
+
+def gps_raw_int(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
+    lat, lon, alt = v.frames.lla(v.i)
+    vel = v.physics.vel[v.i]
+    speed = math.hypot(vel[0], vel[1])
+    cog = int(math.degrees(math.atan2(vel[1], vel[0])) % 360 * 100) if speed > 0.2 else 0
+    return M.MAVLink_gps_raw_int_message(
+        v.us(now), M.GPS_FIX_TYPE_RTK_FIXED, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
+        121, 200, int(speed * 100), cog, 10, int(round(alt * 1000)), 300, 300, 40, 0, 0)
+
+
+def ekf_status_report(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
+    flags = EKF_USING_GPS if "gps" in _steps(v, now) else EKF_BEFORE_GPS
+    return apm.MAVLink_ekf_status_report_message(flags, 0.02, 0.01, 0.01, 0.02, 0.0, 0.0)
+
+
+def simstate(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
+    """The simulator's truth: attitude and position without the estimator's wander."""
+    roll, pitch, yaw = v.physics.attitude(v.i)
+    a = v.physics.acc[v.i]
+    lat, lon, _alt = v.frames.true_lla(v.i)
+    return apm.MAVLink_simstate_message(roll, pitch, yaw, float(a[0]), float(a[1]), float(a[2]) - 9.80665,
+                                        0.0, 0.0, float(v.physics.yaw_rate[v.i]),
+                                        int(round(lat * 1e7)), int(round(lon * 1e7)))
+
+
+def ahrs2(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
+    roll, pitch, yaw = v.physics.attitude(v.i)
+    lat, lon, alt = v.frames.lla(v.i)
+    return apm.MAVLink_ahrs2_message(roll, pitch, yaw, alt, int(round(lat * 1e7)), int(round(lon * 1e7)))
+
+
+def heartbeat(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
+    if now - v.boot_time < v.boot.heartbeat + 0.5:
+        status = M.MAV_STATE_BOOT
+    elif v.armed and not v.landed:
+        status = M.MAV_STATE_ACTIVE
+    else:
+        status = M.MAV_STATE_STANDBY
+    return M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, v.AUTOPILOT, v.base_mode(), v.mode, status, 3)
+
+
+BUILDERS: dict[int, streams.Builder] = {
+    **streams.BUILDERS,
+    M.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
+    M.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
+    M.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
+    apm.MAVLINK_MSG_ID_EKF_STATUS_REPORT: ekf_status_report,
+    apm.MAVLINK_MSG_ID_SIMSTATE: simstate,
+    apm.MAVLINK_MSG_ID_AHRS2: ahrs2,
+}
+
+# REQUEST_DATA_STREAM groups (ArduPilot GCS_Common stream lists) restricted to BUILDERS.
+GROUPS: dict[int, tuple[int, ...]] = {
+    M.MAV_DATA_STREAM_RAW_SENSORS: (),
+    M.MAV_DATA_STREAM_EXTENDED_STATUS: (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_GPS_RAW_INT),
+    M.MAV_DATA_STREAM_RC_CHANNELS: (M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,),
+    M.MAV_DATA_STREAM_POSITION: (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
+    M.MAV_DATA_STREAM_EXTRA1: (M.MAVLINK_MSG_ID_ATTITUDE, apm.MAVLINK_MSG_ID_SIMSTATE, apm.MAVLINK_MSG_ID_AHRS2),
+    M.MAV_DATA_STREAM_EXTRA2: (M.MAVLINK_MSG_ID_VFR_HUD,),
+    M.MAV_DATA_STREAM_EXTRA3: (M.MAVLINK_MSG_ID_SYSTEM_TIME, apm.MAVLINK_MSG_ID_EKF_STATUS_REPORT,
+                               M.MAVLINK_MSG_ID_VIBRATION, M.MAVLINK_MSG_ID_BATTERY_STATUS),
+}
+GROUPS[M.MAV_DATA_STREAM_ALL] = tuple(m for ids in list(GROUPS.values()) for m in ids)

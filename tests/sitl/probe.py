@@ -36,12 +36,28 @@ class Observation:
     def truth_array(self) -> np.ndarray:
         return np.array(self.truth).reshape(-1, 4)
 
-    def drift_m(self) -> float:
-        """Largest horizontal distance from the first true position over the window."""
+    def drift_m(self, first_s: float | None = None) -> float:
+        """Largest horizontal distance from the first true position (over the first ``first_s``)."""
         a = self.truth_array()
+        if first_s is not None and len(a):
+            a = a[a[:, 0] <= a[0, 0] + first_s]
         if len(a) < 2:
             return float("nan")
         return float(np.hypot(a[:, 1] - a[0, 1], a[:, 2] - a[0, 2]).max())
+
+    def holding_from(self, window_s: float = 5.0, limit_m: float = 1.0, step_s: float = 0.5) -> float | None:
+        """The earliest time from which the vehicle stays within ``limit_m`` of where it is for
+        ``window_s`` (horizontally, on truth); ``None`` if it never does within the observation."""
+        a = self.truth_array()
+        if len(a) < 2:
+            return None
+        start = a[0, 0]
+        while start + window_s <= a[-1, 0]:
+            w = a[(a[:, 0] >= start) & (a[:, 0] <= start + window_s)]
+            if len(w) >= 2 and np.hypot(w[:, 1] - w[0, 1], w[:, 2] - w[0, 2]).max() < limit_m:
+                return float(start)
+            start += step_s
+        return None
 
     def speed_ms(self, last_s: float = 1.0) -> float:
         """Mean horizontal speed over the last ``last_s`` seconds of truth."""

@@ -31,6 +31,7 @@ from tests.sitl.probe import ARDUPILOT_HOLD, PX4_HOLD, PX4_OFFBOARD_MAIN, observ
 MISSION = MISSIONS / "two_holes.yaml"
 AUTOPILOTS = "px4:4,ardupilot:4"
 READY = ("--ready-timeout", "150")
+HOLD_WAIT_S = 10.0
 _origin = load_mission(MISSION).origin
 ORIGIN = (_origin.lat, _origin.lon, _origin.alt)
 
@@ -104,7 +105,9 @@ def test_operator_abort_leaves_every_real_vehicle_holding(tmp_path: Path, sitl_s
     assert "abort" in kinds and "hold" in kinds and "hold_failed" not in kinds
     assert not record.partial and record.metrics["aborted"] == "SIGINT"
 
-    obs = observe(swarm.ports, 5.0, ORIGIN, settle_s=1.0)  # every vehicle: holding, in the air, still
+    # Every vehicle holding: in Hold, armed, in the air, and within a bounded wait (PX4's stop has
+    # a slow tail near 0.2 m/s for seconds) staying within 1 m of one spot for 5 s, on truth.
+    obs = observe(swarm.ports, HOLD_WAIT_S + 5.0, ORIGIN)
     for o in obs:
         t, mode, armed = o.heartbeats[-1]
         assert armed, f"udp {o.port} disarmed"
@@ -114,8 +117,10 @@ def test_operator_abort_leaves_every_real_vehicle_holding(tmp_path: Path, sitl_s
             assert mode in ARDUPILOT_HOLD, f"udp {o.port}: ArduCopter mode {mode}, not BRAKE/LOITER"
         alt = o.truth_array()[:, 3].min()  # metres above the mission origin
         assert alt > 5.0, f"udp {o.port} at {alt:.1f} m"
-        print(f"[sitl] hold udp {o.port}: drift {o.drift_m():.2f} m over 5 s")
-        assert o.drift_m() < 1.0, f"udp {o.port} drifted {o.drift_m():.2f} m in 5 s"
+        settled = o.holding_from(window_s=5.0, limit_m=1.0)
+        print(f"[sitl] hold udp {o.port} ({'px4' if o.is_px4 else 'ardupilot'}): within 1 m for 5 s from "
+              f"{settled} s after fly exited; drift over the first 5 s {o.drift_m(5.0):.2f} m")
+        assert settled is not None and settled <= HOLD_WAIT_S, f"udp {o.port} still moving {HOLD_WAIT_S:g} s after"
 
 
 @pytest.mark.sitl("px4", "ardupilot")

@@ -148,6 +148,12 @@ def run_fly(args: argparse.Namespace) -> int:
 
     for line in summary_lines(metrics):
         print(line)
+    truth = metrics.get("truth")
+    if truth:  # a SITL flight: what the simulator says happened, and what success was judged on
+        print(f"  simulator truth: {truth['passed']}/{metrics['n']} through, min pair distance "
+              f"{truth['min_pair_distance_m']} m, collisions {truth['collisions']}, wall crashes "
+              f"{truth['wall_crashes']}, top speed {truth['max_speed_ms']} m/s"
+              f" (judged on {metrics.get('judged_on', 'truth')})")
     if metrics.get("excluded"):
         listed = ", ".join(f"{e['uav']} ({e['reason']})" for e in metrics["excluded"])
         print(f"  excluded: {listed}")

@@ -88,9 +88,14 @@ function draw() {
     ctx.strokeStyle = held ? "#2ca02c" : HOLE_COLOURS[k % HOLE_COLOURS.length];
     ctx.lineWidth = held ? 4 : 2; ctx.beginPath(); line(a, b); ctx.stroke();
     const p = view.toScreen(c), info = passage[hole.name];
-    ctx.fillStyle = "#222"; ctx.font = "bold 12px system-ui";
-    const text = info ? `${hole.name}: passing ${info.holder.length ? info.holder.join(",") : "–"} · queue ${info.queue.length} · through ${info.passed}` : hole.name;
-    ctx.fillText(text, p[0] + 8, p[1] - 8);
+    const lines = [hole.name];
+    if (info) lines.push(`passing ${info.holder.length ? info.holder.join(",") : "–"} · queue ${info.queue.length} · through ${info.passed}`);
+    ctx.font = "11px system-ui"; ctx.textAlign = "center";
+    const w = Math.max(...lines.map((l) => ctx.measureText(l).width)) + 8;
+    ctx.fillStyle = "rgba(255,255,255,.8)"; ctx.fillRect(p[0] - w / 2, p[1] - 14 - 13 * lines.length, w, 13 * lines.length + 4);
+    lines.forEach((l, i) => { ctx.fillStyle = i ? "#222" : HOLE_COLOURS[k % HOLE_COLOURS.length]; ctx.font = i ? "11px system-ui" : "bold 12px system-ui";
+      ctx.fillText(l, p[0], p[1] - 14 - 13 * (lines.length - 1 - i)); });
+    ctx.textAlign = "start";
   });
   for (const tg of sc.targets) {
     const p = view.toScreen(tg.at), k = sc.hole_names.indexOf(tg.name);

@@ -55,7 +55,6 @@ class _Client:
         self.cursor = cursor  # seq of the last event this client has
         self.wake = asyncio.Event()
         self.busy = False
-        self.task: asyncio.Task[None] | None = None
 
 
 class LiveHub:
@@ -143,9 +142,7 @@ class LiveHub:
         task, self._task = self._task, None
         task.cancel()
         await asyncio.gather(task, return_exceptions=True)
-        for client in list(self._clients):
-            if client.task is not None:
-                client.task.cancel()
+        for client in list(self._clients):  # the server's handler then ends the client's sender
             with contextlib.suppress(Exception):
                 await client.ws.close()
 

@@ -81,3 +81,40 @@ def test_mavproxy_sees_every_vehicle_and_cannot_command_a_read_only_mirror(tmp_p
     assert m, text[-2000:]
     sent, received, relayed, dropped = map(int, m.groups())
     assert sent > 100 and received > 0 and relayed == 0 and dropped == received
+
+
+async def test_forwarder_gives_each_vehicle_its_own_link_and_drops_the_station_unless_writable() -> None:
+    import asyncio
+    import socket
+
+    from dgf_mav.errors import UrlError
+    from dgf_mav.flight.forward import GcsForwarder, parse_forward_url
+
+    station = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    station.bind(("127.0.0.1", 0))
+    station.setblocking(False)
+    url = f"udpout://127.0.0.1:{station.getsockname()[1]}"
+    loop = asyncio.get_running_loop()
+    relayed: list[tuple[int, bytes]] = []
+    try:
+        for writable in (False, True):
+            async with GcsForwarder(url, 2, writable=writable, to_vehicle=lambda i, d: relayed.append((i, d))) as fwd:
+                fwd.tap(0)(b"from vehicle 0")
+                fwd.tap(1)(b"from vehicle 1")
+                got = [await asyncio.wait_for(loop.sock_recvfrom(station, 100), 5) for _ in range(2)]
+                assert sorted(d for d, _ in got) == [b"from vehicle 0", b"from vehicle 1"]
+                by_data = {d: addr for d, addr in got}
+                assert by_data[b"from vehicle 0"] != by_data[b"from vehicle 1"]  # one link per vehicle
+                station.sendto(b"disarm!", by_data[b"from vehicle 1"])
+                for _ in range(100):
+                    if fwd.stats.from_station:
+                        break
+                    await asyncio.sleep(0.02)
+                assert fwd.stats.from_station == 1
+                assert (fwd.stats.dropped_readonly, fwd.stats.relayed) == ((0, 1) if writable else (1, 0))
+        assert relayed == [(1, b"disarm!")]
+    finally:
+        station.close()
+    for bad in ("tcp://127.0.0.1:14550", "udpin://0.0.0.0:14550", "udpout://127.0.0.1:14550-14551", "nonsense"):
+        with pytest.raises(UrlError):
+            parse_forward_url(bad)

@@ -4,7 +4,8 @@ Flies the same mission twice in real time through the CLI (embedded mock swarm, 
 once plain, once with ``--view`` and three headless Chromium pages connected to the live
 page for the whole flight. Prints the loop's cycle-time percentiles, lateness and overruns
 from each run's metrics.json, and what the view sent and dropped. First, without flying,
-what one frame costs the event loop by swarm size. Run it alone on the machine (``flock /tmp/dgf-rt.lock python benchmarks/view_load.py``): it is timing.
+what one frame costs the event loop by swarm size. Run it alone on the machine
+(``flock /tmp/dgf-rt.lock python benchmarks/view_load.py``): it is timing.
 
     python benchmarks/view_load.py [--n 8] [--duration 30] [--pages 3]
 """

@@ -14,7 +14,6 @@ import logging
 import shutil
 import subprocess
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from PIL import Image

@@ -39,9 +39,14 @@ def row(name: str, m: dict, wall: float) -> str:
     loop = m.get("loop") or {}
 
     def f(v: object, fmt: str = "{:.2f}") -> str:
-        return "–" if v is None else fmt.format(v) if isinstance(v, (int, float)) else str(v)
+        if v is None:
+            return "–"
+        if isinstance(v, bool):
+            return "yes" if v else "no"
+        return fmt.format(v) if isinstance(v, float) else str(v)
 
-    return (f"| {name} | {f(m.get('success'))} ({m.get('judged_on', 'estimate')}) | {m.get('passed')}/{m.get('n')} | "
+    why = f", aborted: {m['aborted']}" if m.get("aborted") else ""
+    return (f"| {name} | {f(m.get('success'))} ({m.get('judged_on', 'estimate')}{why}) | {m.get('passed')}/{m.get('n')} | "
             f"{f(m.get('passage_time_s'), '{:.1f}')} | {f(m.get('min_pair_distance_m'))} / {f(t.get('min_pair_distance_m'))} | "
             f"{f(m.get('collisions'))} / {f(t.get('collisions'))} | {f(m.get('wall_crashes'))} / {f(t.get('wall_crashes'))} | "
             f"{f(m.get('max_speed_ms'))} / {f(t.get('max_speed_ms'))} | {f(loop.get('p99_ms'))} | {wall:.0f} |")

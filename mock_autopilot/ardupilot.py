@@ -13,10 +13,11 @@ differs is a handful of rules, each a method here. Measured behaviour is in PX4-
   MAV_RESULT_FAILED (``Copter::set_mode`` returns false). Arming needs it too.
 - MAV_CMD_NAV_TAKEOFF (param7: metres above home) only in GUIDED, armed, on the ground;
   velocity setpoints alone never lift it (``auto_armed`` is set only by the takeoff).
-- SET_POSITION_TARGET_LOCAL_NED is obeyed only in GUIDED; position, velocity(+accel) and
-  accel-only masks are taken (GCS_Mavlink.cpp: ``set_vel_accel`` for pos-ignored masks).
-  A velocity or acceleration target stops after GUID_TIMEOUT (3 s) without a new one: the
-  vehicle brakes and holds, still in GUIDED. No PX4-style offboard-loss failsafe.
+- SET_POSITION_TARGET_LOCAL_NED is obeyed only in GUIDED, read the ArduCopter way
+  (:mod:`mock_autopilot.guided`): the stored target keeps integrating its acceleration
+  (and a position target its velocity) until the next message or GUID_TIMEOUT (3 s), which
+  zeroes velocity and acceleration; the vehicle then stops, still in GUIDED. No PX4-style
+  offboard-loss failsafe.
 - Auto-disarm DISARM_DELAY (10 s) after arming without taking off, or on landing; LAND
   disarms once landed.
 """
@@ -28,7 +29,7 @@ from enum import IntEnum
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from mock_autopilot import setpoints
+from mock_autopilot import ardupilot_streams, guided
 from mock_autopilot.autopilot import ACCEPTED, FORCE_MAGIC, UNSUPPORTED, BootTiming, Vehicle, _int
 from mock_autopilot.params import FLOAT, ParamStore
 from mock_autopilot.physics import AXIS_HOLD, AXIS_POSITION, AXIS_VELOCITY
@@ -66,20 +67,6 @@ ARDUCOPTER_BOOT = BootTiming(telemetry=0.5, heartbeat=1.0, ready=10.0)
 # Until asked, ArduPilot sends only these.
 QUIET: dict[int, float] = {M.MAVLINK_MSG_ID_HEARTBEAT: 1.0, M.MAVLINK_MSG_ID_TIMESYNC: 1.0}
 
-# REQUEST_DATA_STREAM groups (ArduCopter's GCS_Mavlink.cpp stream lists), restricted to the
-# messages the mock can build.
-_GROUPS: dict[int, tuple[int, ...]] = {
-    M.MAV_DATA_STREAM_RAW_SENSORS: (M.MAVLINK_MSG_ID_HIGHRES_IMU,),
-    M.MAV_DATA_STREAM_EXTENDED_STATUS: (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_GPS_RAW_INT,
-                                        M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE),
-    M.MAV_DATA_STREAM_RC_CHANNELS: (M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,),
-    M.MAV_DATA_STREAM_POSITION: (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
-    M.MAV_DATA_STREAM_EXTRA1: (M.MAVLINK_MSG_ID_ATTITUDE,),
-    M.MAV_DATA_STREAM_EXTRA2: (M.MAVLINK_MSG_ID_VFR_HUD,),
-    M.MAV_DATA_STREAM_EXTRA3: (M.MAVLINK_MSG_ID_SYSTEM_TIME, M.MAVLINK_MSG_ID_VIBRATION,
-                               M.MAVLINK_MSG_ID_BATTERY_STATUS),
-}
-_GROUPS[M.MAV_DATA_STREAM_ALL] = tuple(m for ids in list(_GROUPS.values()) for m in ids)
 
 # ArduCopter defaults (cm, cm/s, cm/s² as ArduPilot keeps them). ArduPilot sends parameter
 # values as plain float casts, not PX4's bytewise encoding, so all travel as REAL32 here.
@@ -100,6 +87,7 @@ PARAMS: dict[str, tuple[int, float | int]] = {
 class ArduCopter(Vehicle):
     NAME = "ardupilot"
     AUTOPILOT = M.MAV_AUTOPILOT_ARDUPILOTMEGA
+    BUILDERS = ardupilot_streams.BUILDERS
     HANDLERS = {**Vehicle.HANDLERS, M.MAVLINK_MSG_ID_SET_MODE: "_on_set_mode",
                 M.MAVLINK_MSG_ID_REQUEST_DATA_STREAM: "_on_request_data_stream"}
     COMMANDS = dict(Vehicle.COMMANDS)
@@ -111,9 +99,12 @@ class ArduCopter(Vehicle):
     def power_on(self, now: float) -> None:
         super().power_on(now)
         self.mode = self.user_mode = int(CopterMode.STABILIZE)
-        self.guided = "hold"  # GUIDED sub-mode: hold | takeoff | velocity | position
+        self.guided = "hold"  # GUIDED sub-mode: hold | takeoff | target
+        self.target: guided.GuidedTarget | None = None
+        self.target_t = now  # when the stored target was last advanced
         self.auto_armed = False  # set by NAV_TAKEOFF; without it setpoints do not lift off
         self.takeoff_z = 0.0
+        self.readiness = ardupilot_streams.Readiness(self.boot.ready)
 
     def apply_params(self) -> None:
         p, i, ph = self.params, self.i, self.physics
@@ -154,6 +145,9 @@ class ArduCopter(Vehicle):
     def update(self, now: float) -> None:
         ph, i, p = self.physics, self.i, self.params
         armed, landed = self.armed, self.landed
+        if self.listening(now):
+            for text in self.readiness.texts(now - self.boot_time, float(self.home_lla[2])):
+                self._statustext(M.MAV_SEVERITY_INFO, text)
         if not landed:
             self.took_off = True
             self.landed_since = None
@@ -163,10 +157,8 @@ class ArduCopter(Vehicle):
             if self.guided == "takeoff" and ph.pos[i, 2] <= self.takeoff_z + 0.05:
                 self._hold_position(z=self.takeoff_z)
                 self.guided = "hold"
-            elif self.guided == "velocity" and now - self.sp_times[1] > p["GUID_TIMEOUT"]:
-                self.counters["guided_timeout"] += 1
-                self._hold_position()
-                self.guided = "hold"
+            elif self.guided == "target" and self.target is not None:
+                self._run_target(now)
         if armed and self.mode == CopterMode.RTL:
             d = self.home_local[:2] - ph.pos[i, :2]
             dist = float(np.hypot(*d))
@@ -181,6 +173,18 @@ class ArduCopter(Vehicle):
                 self._disarm(now, reason="landed")
             elif now - max(self.landed_since, float(ph.armed_at[i])) >= p["DISARM_DELAY"] > 0:
                 self._disarm(now, reason="auto disarm")
+
+    def _run_target(self, now: float) -> None:
+        """ModeGuided between messages: advance the stored target, or time it out."""
+        target = self.target
+        assert target is not None
+        dt, self.target_t = now - self.target_t, now
+        if target.times_out and now - self.sp_times[1] > max(float(self.params["GUID_TIMEOUT"]), 0.1):
+            self.counters["guided_timeout"] += 1
+            target.expire()
+        else:
+            target.advance(dt)
+        target.apply(self.physics, self.i)
 
     # ---------------------------------------------------------------- mode machinery
 
@@ -306,24 +310,24 @@ class ArduCopter(Vehicle):
         if self.mode != CopterMode.GUIDED:
             self.counters["setpoint_not_guided"] += 1
             return []  # ArduCopter drops it silently outside GUIDED
-        sp = setpoints.parse(msg, self.physics, self.i)
+        target = guided.parse(msg, self.physics, self.i)
         self.sp_times = (self.sp_times[1], now)
-        if sp is None:
+        if target is None:
             self.counters["invalid_setpoint"] += 1
-            self.guided = "hold"  # "input is not valid so stop"
+            self.guided, self.target = "hold", None  # "input is not valid so stop"
             self._hold_position()
             return []
         self.counters["setpoints"] += 1
-        self.setpoint = sp
+        self.counters[f"setpoint_{target.kind}"] += 1
         if not self.armed or (self.landed and not self.auto_armed):
             self.counters["setpoint_on_ground"] += 1
             return []
-        self.guided = "position" if AXIS_POSITION in sp.axis_mode else "velocity"
-        setpoints.apply(sp, self.physics, self.i)
+        self.guided, self.target, self.target_t = "target", target, now
+        target.apply(self.physics, self.i)
         return []
 
     def _on_request_data_stream(self, msg: mavlink.MAVLink_message, now: float) -> list[mavlink.MAVLink_message]:
-        ids = _GROUPS.get(msg.req_stream_id, ())
+        ids = ardupilot_streams.GROUPS.get(msg.req_stream_id, ())
         on = msg.start_stop and msg.req_message_rate > 0
         for msgid in ids:
             self.schedule.set_interval(msgid, 1e6 / msg.req_message_rate if on else -1.0, now)

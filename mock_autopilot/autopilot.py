@@ -58,6 +58,7 @@ class Vehicle:
 
     NAME = "px4"
     AUTOPILOT = M.MAV_AUTOPILOT_PX4  # HEARTBEAT.autopilot
+    BUILDERS: ClassVar[dict[int, streams.Builder]] = streams.BUILDERS  # what it can stream
     HANDLERS: ClassVar[dict[int, str]]  # msgid -> method name (filled in below the class)
     COMMANDS: ClassVar[dict[int, str]]  # MAV_CMD -> method name
 
@@ -208,7 +209,7 @@ class Vehicle:
             self.next_update = now + UPDATE_PERIOD
         texts = self.outbox
         self.outbox = []
-        builders = streams.BUILDERS
+        builders = self.BUILDERS
         out: list[list[mavlink.MAVLink_message]] = []
         for schedule in self.schedules:
             msgs = list(texts)
@@ -487,7 +488,7 @@ class Vehicle:
 
     def _cmd_set_interval(self, p: tuple, now: float) -> tuple[int, list]:
         msgid = _int(p[0])
-        if msgid not in streams.BUILDERS:
+        if msgid not in self.BUILDERS:
             return DENIED, []
         if not math.isfinite(p[1]):
             return DENIED, []
@@ -496,11 +497,11 @@ class Vehicle:
 
     def _cmd_get_interval(self, p: tuple, now: float) -> tuple[int, list]:
         msgid = _int(p[0])
-        interval = self.schedule.interval_us(msgid) if msgid in streams.BUILDERS else 0
+        interval = self.schedule.interval_us(msgid) if msgid in self.BUILDERS else 0
         return ACCEPTED, [M.MAVLink_message_interval_message(msgid, interval)]
 
     def _cmd_request_message(self, p: tuple, now: float) -> tuple[int, list]:
-        builder = streams.BUILDERS.get(_int(p[0]))
+        builder = self.BUILDERS.get(_int(p[0]))
         if builder is None:
             return DENIED, []
         return ACCEPTED, [builder(self, now)]

@@ -53,6 +53,12 @@ class Frames:
         row = self._lla[i]
         return float(row[0]), float(row[1]), float(row[2])
 
+    def true_lla(self, i: int) -> tuple[float, float, float]:
+        """Vehicle ``i`` where the simulator has it, without the GPS-like wander (SIMSTATE)."""
+        p, s = self.physics.pos[i], self.spawn_lla[i]
+        lat, lon, alt = pymap3d.ned2geodetic(p[0], p[1], p[2], s[0], s[1], s[2])
+        return float(lat), float(lon), float(alt)
+
     def mission_position(self) -> np.ndarray:
         """``(n, 3)`` NED metres in the mission frame (spawn offset + local position)."""
         return self.spawn_ned + self.physics.pos

@@ -43,7 +43,8 @@ async def test_sends_only_heartbeat_and_timesync_until_streams_are_requested(por
         assert hb.autopilot == M.MAV_AUTOPILOT_ARDUPILOTMEGA and hb.type == M.MAV_TYPE_QUADROTOR
         assert hb.custom_mode == 0 and hb.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED  # STABILIZE
         await c.wait("HEARTBEAT", since=len(c.messages["HEARTBEAT"]) + 2, timeout=10)  # 3+ s simulated
-        assert set(c.messages) <= {"HEARTBEAT", "TIMESYNC"}, sorted(c.messages)
+        # Status texts are not a stream: ArduCopter sends them (EKF origin, ...) to every link unasked.
+        assert set(c.messages) <= {"HEARTBEAT", "TIMESYNC", "STATUSTEXT"}, sorted(c.messages)
         ack = await c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 1e6 / 20)
         assert ack.result == M.MAV_RESULT_ACCEPTED
         await c.wait("LOCAL_POSITION_NED")

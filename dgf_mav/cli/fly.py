@@ -24,7 +24,7 @@ from dgf_mav.cli.view import FanOut, add_view_flags, attach_view, live_view, vie
 from dgf_mav.errors import InputError, LinkError
 from dgf_mav.flight.flight import Flight, FlightOptions
 from dgf_mav.link.codec import SigningConfig
-from dgf_mav.link.urls import Endpoint, parse_urls
+from dgf_mav.link.urls import Endpoint, parse_urls, share
 
 
 def _fraction(text: str) -> float:
@@ -42,7 +42,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("mission", help="mission YAML file")
     p.add_argument("--connect", action="append", metavar="URL", default=[],
                    help="vehicle link(s): udpin://0.0.0.0:14540-14547, udp://:14540, udpout://HOST:PORT, "
-                   "tcp://HOST:PORT; may repeat; one endpoint per vehicle")
+                   "tcp://HOST:PORT, serial://DEVICE:BAUD; may repeat; one vehicle per endpoint, or several "
+                   "on one link (radio, mavlink-router): URL?count=N, URL?sysid=1-4, or one URL with --n N")
     p.add_argument("--sitl", action="store_true",
                    help="shortcut for PX4 SITL multi-vehicle: udpin://0.0.0.0:14540+i for i < N")
     p.add_argument("--n", type=positive_int, help="override swarm.count")
@@ -90,6 +91,8 @@ def resolve_endpoints(args: argparse.Namespace, mission: Any, count: int) -> lis
         return None
     if args.connect:
         endpoints = parse_urls(args.connect)
+        if args.n is not None and args.n > 1 and len(endpoints) == 1 and endpoints[0].slot is None:
+            endpoints = share(endpoints[0], count=args.n)  # one link carrying N vehicles
     elif args.sitl:
         endpoints = [Endpoint("udpin", "0.0.0.0", 14540 + i) for i in range(count)]
     elif mission.vehicles:

@@ -74,7 +74,8 @@ class LiveHub:
         self.max_clients = max_clients
         self.send_timeout_s = send_timeout_s
         self._trail_s, self._trail_step = trail_s, trail_step_s
-        self._trail: collections.deque[list[list[float]]] = collections.deque(maxlen=max(1, int(trail_s / trail_step_s)))
+        keep = max(1, int(trail_s / trail_step_s))
+        self._trail: collections.deque[list[list[float]]] = collections.deque(maxlen=keep)
         self._next_trail = 0.0
         self._snapshot: dict[str, Any] | None = None
         self._snap_seq = 0

@@ -33,6 +33,8 @@ __all__ = ["ViewServer"]
 log = logging.getLogger("dgf_mav.view")
 STATIC = {"index.html": "text/html", "app.js": "text/javascript", "style.css": "text/css"}
 MAX_BODY = 1024
+# Scripts only from us; inline style attributes for the colour dots; sockets back to us only.
+CSP = "default-src 'self'; style-src 'self' 'unsafe-inline'; connect-src 'self' ws: wss:"
 
 
 def _json(data: Any, status: int = 200) -> web.Response:
@@ -140,7 +142,7 @@ class ViewServer:
     async def _index(self, request: web.Request) -> web.Response:
         return web.Response(body=self._assets["index.html"], content_type="text/html",
                             headers={"Cache-Control": "no-store", "X-Frame-Options": "DENY",
-                                     "Content-Security-Policy": "default-src 'self'; style-src 'self' 'unsafe-inline'; connect-src 'self' ws: wss:"})
+                                     "Content-Security-Policy": CSP})
 
     async def _static(self, request: web.Request) -> web.Response:
         name = request.match_info["name"]

@@ -95,6 +95,7 @@ def pixel(driver: Any, x: float, y: float) -> tuple[int, int, int]:
     """The map canvas's colour at CSS pixel (x, y): what the operator actually sees there."""
     rgb = driver.execute_script("""
         const c = document.getElementById('map'), d = window.devicePixelRatio || 1;
-        const p = c.getContext('2d').getImageData(Math.round(arguments[0] * d), Math.round(arguments[1] * d), 1, 1).data;
+        const g = c.getContext('2d');
+        const p = g.getImageData(Math.round(arguments[0] * d), Math.round(arguments[1] * d), 1, 1).data;
         return [p[0], p[1], p[2]];""", x, y)
     return tuple(rgb)  # type: ignore[return-value]

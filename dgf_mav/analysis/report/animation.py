@@ -83,8 +83,8 @@ def write_animation(view: View, out_dir: str | Path, *, fps: int = 10, max_frame
     dots = ax.scatter(view.q[0, :, 1], view.q[0, :, 0], s=22 if view.n <= 60 else 8, c=[STATE_COLOURS[0]] * view.n,
                       edgecolors="black", linewidths=0.3, zorder=6)
     caption = ax.set_title("", fontsize=9)
-    ax.legend(handles=[Line2D([], [], ls="", marker="o", color=c, label=name) for name, c in zip(STATE_NAMES, STATE_COLOURS)],
-              fontsize=6, loc="lower right")
+    states = [Line2D([], [], ls="", marker="o", color=c, label=name) for name, c in zip(STATE_NAMES, STATE_COLOURS)]
+    ax.legend(handles=states, fontsize=6, loc="lower right")
     duration = float(view.t[-1] - view.t[0])
     film = max(len(rows) / fps, 1e-9)
     speedup = duration / film if duration > 0 else 1.0

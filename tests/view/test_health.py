@@ -36,3 +36,31 @@ def test_duplicates_and_junk_are_not_loss() -> None:
     assert meter.lost == [0]
     assert frame_source(a) == (5, 1, 1) and frame_source(b"\xfe\x09\x07\x03\x01\x00") == (7, 3, 1)
     assert LinkMeter(1).loss() == [None]  # nothing heard yet: unknown, not zero
+
+
+def test_fan_out_serves_every_observer_and_still_reports_a_failing_one() -> None:
+    import pytest
+
+    from dgf_mav.cli.view import FanOut
+
+    class Seen:
+        def __init__(self, fail: bool = False) -> None:
+            self.calls: list[tuple[str, dict]] = []
+            self.fail = fail
+
+        def on_state(self, snapshot: dict) -> None:
+            self.calls.append(("state", snapshot))
+            if self.fail:
+                raise RuntimeError("broken dashboard")
+
+        def on_event(self, event: dict) -> None:
+            self.calls.append(("event", event))
+
+    broken, fine = Seen(fail=True), Seen()
+    assert FanOut.of(None, None) is None and FanOut.of(None, fine) is fine
+    fan = FanOut.of(broken, None, fine)
+    with pytest.raises(RuntimeError, match="broken dashboard"):  # the flight counts it (observer_errors)
+        fan.on_state({"t": 1.0})
+    fan.on_event({"kind": "start"})
+    assert fine.calls == [("state", {"t": 1.0}), ("event", {"kind": "start"})]
+    assert broken.calls == fine.calls

@@ -82,3 +82,29 @@ def test_mock_swarm_gives_each_vehicle_its_profile() -> None:
     assert [r.name for r in swarm.physics.responses] == ["px4_sih", "ardupilot_copter", "px4_sih"]
     swarm = MockSwarm(count=2, base_port=1, local_port_base=4, responses=["ideal", "ardupilot_copter"])
     assert [r.name for r in swarm.physics.responses] == ["ideal", "ardupilot_copter"]
+
+
+def test_a_mission_naming_a_missing_profile_is_refused_in_one_line(tmp_path) -> None:
+    import yaml
+
+    from tests.ground.conftest import MISSIONS, dgf_mav
+
+    doc = yaml.safe_load((MISSIONS / "two_holes.yaml").read_text())
+    doc.setdefault("vehicle", {})["response"] = str(tmp_path / "missing.yaml")
+    mission = tmp_path / "m.yaml"
+    mission.write_text(yaml.safe_dump(doc))
+    proc = dgf_mav("fly", str(mission), "--n", "2", "--out", str(tmp_path / "rec"), "--quiet", timeout=120)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    assert "missing.yaml" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_the_predictor_follows_the_mission_profile_for_every_vehicle() -> None:
+    from dgf_mav.flight.predictor import bind_profiles, make_predictor
+
+    pred = make_predictor("model", response="ardupilot_copter")
+    bind_profiles(pred, ["px4", "px4"])
+    assert pred.labels == ["ardupilot_copter", "ardupilot_copter"]
+    pred = make_predictor("model")
+    bind_profiles(pred, ["px4", "ardupilot"])
+    assert pred.labels == ["px4_sih", "ardupilot_copter"]
+    assert float(pred.p["delay"][1]) == load_profile("ardupilot_copter").params.delay

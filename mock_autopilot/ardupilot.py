@@ -269,8 +269,11 @@ class ArduCopter(Vehicle):
             if self.armed:
                 return ACCEPTED, []
             if not force:
-                if not self.ready(now):
-                    self._statustext(M.MAV_SEVERITY_CRITICAL, "PreArm: Need Position Estimate")
+                refusal = self.readiness.arm_refusal(now - self.boot_time)
+                if refusal is None and self.mode in NEEDS_POSITION and not self.ready(now):
+                    refusal = "Arm: Need Position Estimate"
+                if refusal is not None:
+                    self._statustext(M.MAV_SEVERITY_CRITICAL, refusal)
                     return FAILED, []
                 if self.mode not in ARMABLE:
                     self._statustext(M.MAV_SEVERITY_CRITICAL, "Arm: Mode not armable")

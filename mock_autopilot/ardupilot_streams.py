@@ -1,18 +1,21 @@
 """What ArduCopter streams, and how its readiness shows on the wire while it boots.
 
 Measured on ArduCopter SITL (V4.7.0-dev, cold start, simulated seconds since boot):
-HEARTBEAT system_status BOOT then STANDBY (ACTIVE once flying); GPS_RAW_INT fix_type 6 with
-10 satellites from its first report; "EKF3 IMU0/IMU1 origin set" and "Field Elevation Set"
-at ~20 s; SYS_STATUS gains the AHRS bit (~22.5 s) then the pre-arm-check health bit
-(~23.5 s); EKF_STATUS_REPORT flags 0xa7 (attitude, velocities, vertical position, constant
-position mode) until "EKF3 IMU0 is using GPS" at ~41.3 s, then 0x33f (horizontal positions
-and their predictions): GUIDED and arming in GUIDED become possible then. The mock keeps
-the order and the proportions, scaled to its own ``BootTiming.ready``.
+"ArduPilot Ready" 2.5 s; EKF3 initialised 4.5 s, aligned 5.9 s (EKF_STATUS_REPORT flags
+0x400, then 0, then 0xa7 from 6.4 s); "GPS 1: detected u-blox" 9.8 s (SYS_STATUS gains the
+GPS sensor bit; GPS_RAW_INT fix 1 with 3 satellites, fix 6 with 10 from 10.4 s); "EKF3 IMU0
+origin set" and "Field Elevation Set" 20 s (GPS_GLOBAL_ORIGIN and HOME_POSITION appear);
+SYS_STATUS AHRS bit 22.9 s, pre-arm-check health bit 23.9 s (arming in STABILIZE accepted
+from 24.2 s; before that arming answers "Arm: System not initialised", then "Arm: Gyros /
+Accels inconsistent" while the simulated IMUs warm up); "EKF3 IMU0 is using GPS" 41.3 s with
+EKF flags 0x33f: the position estimate GUIDED needs. HEARTBEAT system_status BOOT, then
+STANDBY, ACTIVE once flying. The mock keeps the order and the proportions, scaled to its own
+``BootTiming.ready``.
 
 Stream groups (REQUEST_DATA_STREAM, and ArduPilot's SRn_* rates) are ArduPilot's lists,
 restricted to what the mock builds; SIMSTATE (the simulator's truth) and AHRS2 are in
-EXTRA1. A group request overrides earlier SET_MESSAGE_INTERVAL rates of its members, as
-measured.
+EXTRA1, EKF_STATUS_REPORT in EXTRA3. A group request overrides earlier SET_MESSAGE_INTERVAL
+rates of its members, as measured.
 """
 from __future__ import annotations
 
@@ -30,42 +33,58 @@ if TYPE_CHECKING:
 __all__ = ["BUILDERS", "GROUPS", "Readiness", "ekf_status_report", "ahrs2", "simstate"]
 
 M = mavlink
-# Fractions of BootTiming.ready at which each step was seen on real SITL (41.5 s to ready).
-ORIGIN_AT = 19.9 / 41.5
-AHRS_AT = 22.5 / 41.5
-PREARM_AT = 23.5 / 41.5
-EKF_BEFORE_GPS = 0xA7
-EKF_USING_GPS = 0x33F
+EKF_UNINITIALISED = 0x400  # EKF_UNINITIALIZED
+EKF_BEFORE_GPS = 0xA7  # attitude, velocities, vertical position, constant-position mode
+EKF_USING_GPS = 0x33F  # ... and horizontal positions (relative, absolute) and their predictions
+READY_S = 41.5  # real SITL, cold start: seconds until "EKF3 IMU0 is using GPS"
+# (seconds on real SITL, step, status texts then): scaled by BootTiming.ready / READY_S.
+TIMELINE: tuple[tuple[float, str, tuple[str, ...]], ...] = (
+    (2.45, "init", ("ArduPilot Ready", "AHRS: DCM active")),
+    (4.45, "ekf", ("EKF3 IMU0 initialised", "EKF3 IMU1 initialised", "AHRS: EKF3 active")),
+    (5.85, "aligned", ("EKF3 IMU0 tilt alignment complete", "EKF3 IMU1 tilt alignment complete",
+                       "EKF3 IMU0 MAG0 initial yaw alignment complete", "EKF3 IMU1 MAG0 initial yaw alignment complete")),
+    (6.35, "ekf_att", ()),
+    (9.75, "gps_detected", ("GPS 1: detected u-blox",)),
+    (10.35, "gps_fix", ()),
+    (19.95, "origin", ("EKF3 IMU0 origin set", "Field Elevation Set: {alt:.0f}m", "EKF3 IMU1 origin set")),
+    (22.85, "ahrs", ()),
+    (23.85, "prearm", ()),
+    (READY_S, "gps", ("EKF3 IMU0 is using GPS", "EKF3 IMU1 is using GPS")),
+)
 # SYS_STATUS sensor words as real ArduCopter SITL reported them (present, enabled, health).
-SENSORS_PRESENT = 0x5371FC2F
-ENABLED_BOOT, ENABLED_AHRS, ENABLED_ARMED = 0x52419C2F, 0x52619C2F, 0x5361FC2F
-HEALTH_BOOT, HEALTH_AHRS, HEALTH_PREARM, HEALTH_ARMED = 0x47519C2F, 0x47719C2F, 0x57719C2F, 0x5771FC2F
+PRESENT_BOOT, PRESENT_GPS = 0x5371FC0F, 0x5371FC2F
+ENABLED_BOOT, ENABLED_GPS, ENABLED_AHRS, ENABLED_ARMED = 0x53419C0F, 0x53419C2F, 0x53619C2F, 0x5361FC2F
+HEALTH_BOOT, HEALTH_GPS, HEALTH_AHRS, HEALTH_PREARM, HEALTH_ARMED = (0x47519C0F, 0x47519C2F, 0x47719C2F,
+                                                                     0x57719C2F, 0x5771FC2F)
 
 
 class Readiness:
     """Where a booting ArduCopter is on its way to a position estimate; emits its status texts."""
 
-    STEPS = ("origin", "ahrs", "prearm", "gps")
-
     def __init__(self, ready_s: float) -> None:
-        self.ready_s = ready_s
+        self.scale = ready_s / READY_S
         self.done: set[str] = set()
 
     def at(self, since_boot: float) -> set[str]:
-        r = self.ready_s
-        times = {"origin": ORIGIN_AT * r, "ahrs": AHRS_AT * r, "prearm": PREARM_AT * r, "gps": r}
-        return {step for step, t in times.items() if since_boot >= t}
+        return {step for t, step, _texts in TIMELINE if since_boot >= t * self.scale}
 
     def texts(self, since_boot: float, field_alt: float) -> list[str]:
         """Status texts of the steps reached since the last call, in ArduCopter's words."""
-        new = self.at(since_boot) - self.done
-        self.done |= new
         out: list[str] = []
-        if "origin" in new:
-            out += ["EKF3 IMU0 origin set", f"Field Elevation Set: {field_alt:.0f}m", "EKF3 IMU1 origin set"]
-        if "gps" in new:
-            out += ["EKF3 IMU0 is using GPS", "EKF3 IMU1 is using GPS"]
+        for t, step, texts in TIMELINE:
+            if step not in self.done and since_boot >= t * self.scale:
+                self.done.add(step)
+                out += [text.format(alt=field_alt) for text in texts]
         return out
+
+    def arm_refusal(self, since_boot: float) -> str | None:
+        """What ArduCopter said to an arming attempt at this point of its boot (None: it may arm)."""
+        steps = self.at(since_boot)
+        if "init" not in steps:
+            return "Arm: System not initialised"
+        if "prearm" not in steps:
+            return "Arm: Gyros inconsistent"  # the IMUs still warming up, as on SITL
+        return None
 
 
 def _steps(v: "Vehicle", now: float) -> set[str]:
@@ -74,13 +93,16 @@ def _steps(v: "Vehicle", now: float) -> set[str]:
 
 def sys_status(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
     steps = _steps(v, now)
+    present = PRESENT_GPS if "gps_detected" in steps else PRESENT_BOOT
     if v.armed:
         enabled, health = ENABLED_ARMED, HEALTH_ARMED
     elif "ahrs" in steps:
         enabled, health = ENABLED_AHRS, HEALTH_PREARM if "prearm" in steps else HEALTH_AHRS
+    elif "gps_detected" in steps:
+        enabled, health = ENABLED_GPS, HEALTH_GPS
     else:
         enabled, health = ENABLED_BOOT, HEALTH_BOOT
-    return M.MAVLink_sys_status_message(SENSORS_PRESENT, enabled, health, 250 if v.armed else 0, 12600,
+    return M.MAVLink_sys_status_message(present, enabled, health, 250 if v.armed else 0, 12600,
                                         1000 if v.armed else 0, 100, 0, 0, 0, 0, 0, 0, 0, 0, 0)
 
 
@@ -89,13 +111,18 @@ def gps_raw_int(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
     vel = v.physics.vel[v.i]
     speed = math.hypot(vel[0], vel[1])
     cog = int(math.degrees(math.atan2(vel[1], vel[0])) % 360 * 100) if speed > 0.2 else 0
+    steps = _steps(v, now)
+    fix, sats = ((M.GPS_FIX_TYPE_RTK_FIXED, 10) if "gps_fix" in steps
+                 else (M.GPS_FIX_TYPE_NO_FIX, 3) if "gps_detected" in steps else (M.GPS_FIX_TYPE_NO_GPS, 0))
     return M.MAVLink_gps_raw_int_message(
-        v.us(now), M.GPS_FIX_TYPE_RTK_FIXED, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
-        121, 200, int(speed * 100), cog, 10, int(round(alt * 1000)), 300, 300, 40, 0, 0)
+        v.us(now), fix, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
+        121, 200, int(speed * 100), cog, sats, int(round(alt * 1000)), 300, 300, 40, 0, 0)
 
 
 def ekf_status_report(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
-    flags = EKF_USING_GPS if "gps" in _steps(v, now) else EKF_BEFORE_GPS
+    steps = _steps(v, now)
+    flags = (EKF_USING_GPS if "gps" in steps else EKF_BEFORE_GPS if "ekf_att" in steps
+             else 0 if "aligned" in steps else EKF_UNINITIALISED)
     return apm.MAVLink_ekf_status_report_message(flags, 0.02, 0.01, 0.01, 0.02, 0.0, 0.0)
 
 

@@ -17,6 +17,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from mock_autopilot import modes, setpoints, streams
+from mock_autopilot.fence import FenceStore
 from mock_autopilot.frames import Frames
 from mock_autopilot.modes import AutoSub, Main
 from mock_autopilot.params import ParamStore
@@ -84,6 +85,7 @@ class Vehicle:
         self.link = 0  # the link the message being handled came in on (0 offboard, 1 GCS)
         self.boot = boot
         self.params = params or self.default_params(sysid)
+        self.fence = FenceStore()  # geofence uploaded over the mission protocol (mock_autopilot.fence)
         self.counters: Counter[str] = Counter()
         self.power_on(physics.time)
 
@@ -564,6 +566,12 @@ class Vehicle:
     def _on_heartbeat(self, msg: mavlink.MAVLink_message, now: float) -> list[mavlink.MAVLink_message]:
         return []
 
+    def _on_mission_count(self, msg: mavlink.MAVLink_message, now: float) -> list[mavlink.MAVLink_message]:
+        return self.fence.on_count(msg, self.sysid, 1)
+
+    def _on_mission_item_int(self, msg: mavlink.MAVLink_message, now: float) -> list[mavlink.MAVLink_message]:
+        return self.fence.on_item(msg)
+
 
 def _int(value: float, default: int = 0) -> int:
     """Command parameters arrive as floats and clients send NaN for "unused"."""
@@ -587,6 +595,8 @@ _HANDLERS = {
     M.MAVLINK_MSG_ID_TIMESYNC: "_on_timesync",
     M.MAVLINK_MSG_ID_PING: "_on_ping",
     M.MAVLINK_MSG_ID_HEARTBEAT: "_on_heartbeat",
+    M.MAVLINK_MSG_ID_MISSION_COUNT: "_on_mission_count",
+    M.MAVLINK_MSG_ID_MISSION_ITEM_INT: "_on_mission_item_int",
 }
 
 _COMMANDS = {

@@ -96,9 +96,11 @@ async def test_readiness_signals_come_in_arducopters_order_and_guided_only_after
         ekf_pos = _first(c, lambda m: m.get_type() == "EKF_STATUS_REPORT" and m.flags & EKF_POS == EKF_POS)
         assert origin < prearm < using_gps <= guided_at and ekf_pos <= guided_at
         flags = [m.flags for m in c.by_type["EKF_STATUS_REPORT"]]
-        assert flags[0] == 0xA7 and flags[-1] == 0x33F
-        assert all(m.fix_type == M.GPS_FIX_TYPE_RTK_FIXED and m.satellites_visible == 10
-                   for m in c.by_type["GPS_RAW_INT"])
+        changes = [f for k, f in enumerate(flags) if k == 0 or f != flags[k - 1]]
+        assert changes == [0x400, 0x0, 0xA7, 0x33F], [hex(f) for f in changes]  # as real SITL, in order
+        fixes = [(m.fix_type, m.satellites_visible) for m in c.by_type["GPS_RAW_INT"]]
+        assert fixes[0] == (M.GPS_FIX_TYPE_NO_GPS, 0) and fixes[-1] == (M.GPS_FIX_TYPE_RTK_FIXED, 10)
+        assert all(a[0] <= b[0] for a, b in zip(fixes, fixes[1:])), "the fix only improves while it boots"
         states = [m.system_status for m in c.by_type["HEARTBEAT"]]
         assert states[0] == M.MAV_STATE_BOOT and states[-1] == M.MAV_STATE_STANDBY
     finally:

@@ -104,6 +104,8 @@ class SitlSwarm:
                 try:
                     sock.bind(("127.0.0.1", inst.port))
                 except OSError as err:
+                    time.sleep(0.5)  # an instance that fails at start is the better message: give it time
+                    self.check()
                     raise SitlError(f"udp port {inst.port} for {inst.label} is taken ({err.strerror}): "
                                     f"is another swarm or flight running?") from None
                 sock.setblocking(False)

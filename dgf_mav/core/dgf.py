@@ -246,7 +246,7 @@ class Controller:
         self._lane_vel[:] = 0.0
         self._queue_dist = {}
         for w, wall in enumerate(scene.walls):
-            if not self.decided[w]:
+            if not self.decided[w] or self._wall_members[w].size == 0:
                 continue
             queues, slots, vel = {}, {}, {}
             for h in wall.holes:

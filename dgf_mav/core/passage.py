@@ -32,9 +32,8 @@ import numpy as np
 from dgf_mav.core.flocking import FlockingParams, row_norm
 from dgf_mav.core.obstacles import IN_HOLE_DEPTH, Scene
 
-__all__ = ["FUNNEL_SLOPE", "LaneConfig", "Pipeline", "predicted_clearance"]
+__all__ = ["LaneConfig", "Pipeline", "predicted_clearance"]
 
-FUNNEL_SLOPE = 0.0  # lateral offset a lane head may have per metre of depth (~27°) to be granted
 
 
 @dataclass(frozen=True)
@@ -120,9 +119,10 @@ class Pipeline:
         lane's ``leader`` (the last UAV granted, as ``(depth before the wall, speed along the
         normal)``) is farther back than that, the slots trail it instead, ``(k+1)·lane_spacing``
         behind, and move with it: the file follows the train at its speed instead of standing
-        at fixed slots and starting from rest after every grant. A slot never lies farther back
-        than the UAV already is (nor inside the hole's slab): a UAV ahead of its slot only moves
-        onto the axis and waits for the file in front of it to advance."""
+        at fixed slots and starting from rest after every grant. A slot does not lie farther
+        back than the UAV already is (nor inside the hole's slab): a UAV ahead of its slot only
+        moves onto the axis and waits for the file in front of it to advance, unless that would
+        leave less than a spacing to the slot ahead of it."""
         if members.size == 0:
             return members, np.empty((0, 2)), np.empty((0, 2))
         dist = row_norm(q[members] - self.center[h])
@@ -139,6 +139,11 @@ class Pipeline:
         depth_own = np.maximum(-s_w[order], IN_HOLE_DEPTH + cfg.gate_margin)
         capped = depth_own < depth_slot
         depth = np.where(capped, depth_own, depth_slot)
+        # Keep each slot a spacing behind the one ahead even where a UAV is capped at its own
+        # place: otherwise one waiting on the axis abreast of the head holds the head's way in.
+        chained = np.maximum.accumulate(depth - cfg.lane_spacing * k) + cfg.lane_spacing * k
+        capped &= chained <= depth
+        depth = chained
         speed = np.where(capped, 0.0, speed)
         slots = self.center[h] - self.normal[h] * depth[:, None]
         return order, slots, speed[:, None] * self.normal[h][None]
@@ -187,13 +192,11 @@ class Pipeline:
         return self.center[holes] - self.normal[holes] * depth[:, None]
 
     def aligned(self, h: int, q: np.ndarray) -> bool:
-        """Whether a UAV at ``q`` is inside the funnel in front of the opening: within the
-        hole's half-width of its axis at the slab, widening by ``FUNNEL_SLOPE`` per metre of
-        depth. The S3 aim point lies ``lane_start`` ahead on the axis, so a passer granted in
-        the funnel reaches the axis before the slab instead of cutting toward an edge."""
-        rel = q - self.center[h]
-        depth = max(-float(rel @ self.normal[h]) - IN_HOLE_DEPTH, 0.0)
-        return bool(abs(rel @ self.tangent[h]) <= self.half_width[h] + FUNNEL_SLOPE * depth)
+        """Whether a UAV at ``q`` is in front of the opening (within its half-width of the axis).
+
+        Only such a lane head is granted: granting one off to the side sends it diagonally at
+        the hole's edge (a funnel of 0.25-0.5 m per metre of depth was measured slower)."""
+        return bool(abs((q - self.center[h]) @ self.tangent[h]) <= self.half_width[h])
 
     # -- gate -------------------------------------------------------------------------------
     def gate(self, q: np.ndarray, p: np.ndarray, u: np.ndarray, s: np.ndarray, dt: float,

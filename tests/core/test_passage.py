@@ -72,14 +72,26 @@ def test_gate_lets_the_next_one_in_once_the_hole_is_free():
 def test_lane_orders_by_distance_and_never_pulls_a_uav_back():
     scene = one_hole_scene()
     ctrl = controller(scene, 4)
-    q = np.array([[20.0, 3.0], [44.0, 1.0], [41.0, -2.0], [30.0, 0.0]])
+    q = np.array([[20.0, 3.0], [44.0, 1.0], [38.0, -2.0], [-30.0, 0.0]])
     s = scene.signed_distance(q)[:, 0]
     order, slots, vel = ctrl.pipeline.lane(0, q, s, np.arange(4))
-    assert order.tolist() == [1, 2, 3, 0]
+    assert order.tolist() == [1, 2, 0, 3]
     assert np.allclose(slots[:, 1], 0.0)  # all on the hole's axis
-    assert np.all(slots[:, 0] >= q[order, 0] - 1e-9)  # no slot behind its UAV
-    assert slots[0, 0] == pytest.approx(45.0)  # lane entry d before the hole
+    assert slots[:, 0].tolist() == pytest.approx([45.0, 40.0, 35.0, 30.0])  # entry d out, d apart
+    assert np.all(slots[:, 0] >= q[order, 0])  # nobody is pulled away from the hole
     assert np.allclose(vel, 0.0)
+
+
+def test_lane_slot_behind_the_head_makes_room_for_it():
+    scene = one_hole_scene()
+    ctrl = controller(scene, 2)
+    q = np.array([[43.0, 3.5], [42.0, 0.0]])  # head off the axis, the next one on it, abreast
+    s = scene.signed_distance(q)[:, 0]
+    order, slots, _ = ctrl.pipeline.lane(0, q, s, np.arange(2))
+    assert order.tolist() == [0, 1]
+    # The second one would hold its place (it is ahead of its slot) and block the head's way
+    # onto the axis; its slot stays a spacing behind the head's instead.
+    assert slots[:, 0].tolist() == pytest.approx([45.0, 40.0])
 
 
 def test_lane_trails_a_moving_leader():

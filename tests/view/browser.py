@@ -37,9 +37,16 @@ def start_browser() -> Any:
 
     browser_or_skip()
     options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
     profile = tempfile.mkdtemp(prefix="dgf-view-chromium-")
-    for flag in (*FLAGS, f"--user-data-dir={profile}"):
+    # The browser runs niced: on a 2-core machine its rendering must not starve the flight under
+    # test (the control loop stops streaming after a stall, as it should on a real ground station).
+    wrapper = os.path.join(profile, "chromium-niced")
+    with open(wrapper, "w") as f:
+        f.write(f'#!/bin/sh\nexec nice -n 10 "{CHROMIUM}" "$@"\n')
+    os.chmod(wrapper, 0o755)
+    profile_dir = os.path.join(profile, "profile")
+    options.binary_location = wrapper
+    for flag in (*FLAGS, f"--user-data-dir={profile_dir}"):
         options.add_argument(flag)
     driver = webdriver.Chrome(service=Service(executable_path=CHROMEDRIVER), options=options)
     driver.set_page_load_timeout(30)

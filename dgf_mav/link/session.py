@@ -356,10 +356,12 @@ class VehicleSession:
 
     def waiting_for(self) -> list[str]:
         """:meth:`missing` with what the vehicle itself says about it, for the operator."""
+        items = self.missing()
+        details = [self.boot.detail(item) if self.target is not None else "" for item in items]
         out = []
-        for item in self.missing():
-            detail = self.boot.detail(item) if self.target is not None else ""
-            out.append(f"{item} ({detail})" if detail else item)
+        for k, (item, detail) in enumerate(zip(items, details)):
+            said_later = detail in details[k + 1:]  # "position, origin, estimator (GPS ...)": said once, last
+            out.append(f"{item} ({detail})" if detail and not said_later else item)
         return out
 
     def progress_key(self) -> tuple:

@@ -28,7 +28,9 @@ _HEARTBEAT = 0
 # MAV_TYPE values that are not vehicles (GCS, onboard controller, gimbal, ADS-B, camera) and
 # MAV_AUTOPILOT_INVALID: such heartbeats never claim a vehicle slot.
 _NOT_VEHICLES = {6, 18, 26, 27, 30}
-_AUTOPILOT_INVALID = 8
+# Autopilots the flight can fly (MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_PX4): any other
+# heartbeat must not take a vehicle's slot, or the slot would wait for ever on a stranger.
+_FLOWN_AUTOPILOTS = {3, 12}
 
 
 def frame_source(frame: bytes) -> tuple[int, int]:
@@ -39,12 +41,12 @@ def frame_source(frame: bytes) -> tuple[int, int]:
 
 
 def heartbeat_is_autopilot(frame: bytes) -> bool:
-    """Whether a HEARTBEAT frame comes from a vehicle's autopilot (type and autopilot bytes of
+    """Whether a HEARTBEAT frame comes from an autopilot we fly (type and autopilot bytes of
     its payload; MAVLink 2 trims trailing zero bytes, which read as zero)."""
     start = 10 if frame[0] == PROTOCOL_V2 else 6
     length = frame[1]
     payload = frame[start:start + length] + bytes(max(0, 9 - length))
-    return payload[4] not in _NOT_VEHICLES and payload[5] != _AUTOPILOT_INVALID
+    return payload[4] not in _NOT_VEHICLES and payload[5] in _FLOWN_AUTOPILOTS
 
 
 class SlotChannel:

@@ -110,9 +110,11 @@ async def test_one_udp_port_many_vehicles_each_gets_its_own_frames_and_answers()
         await s.open()
     v7, v3 = UdpVehicle(7, port), UdpVehicle(3, port)
     gcs = UdpVehicle(200, port, mav_type=M.MAV_TYPE_GCS, autopilot=M.MAV_AUTOPILOT_INVALID)
+    generic = UdpVehicle(201, port, autopilot=M.MAV_AUTOPILOT_GENERIC)  # not flyable: takes no slot
     stranger = UdpVehicle(9, port)
     try:
         gcs.heartbeat()  # a second ground station on the router must not take a vehicle's place
+        generic.heartbeat()
         v7.position(10, 99.0)  # before its heartbeat: nobody's vehicle yet, dropped
         await asyncio.sleep(0.05)
         v7.heartbeat()
@@ -137,11 +139,11 @@ async def test_one_udp_port_many_vehicles_each_gets_its_own_frames_and_answers()
         assert [(m.target_system, m.vx) for m in got7] == [(7, -0.5)]
         assert not [m for m in stranger.received() if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED"]
         link = next(iter(transport.shared.links.values()))
-        assert link.dropped["unclaimed_sysid"] >= 2  # the GCS heartbeat and the early position
+        assert link.dropped["unclaimed_sysid"] >= 3  # the GCS and generic heartbeats, the early position
     finally:
         for s in sessions:
             s.close()
-        for v in (v7, v3, gcs, stranger):
+        for v in (v7, v3, gcs, generic, stranger):
             v.close()
     assert not transport.shared.links  # the socket closes with its last vehicle
 

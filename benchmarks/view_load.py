@@ -63,7 +63,7 @@ def fly(mission: Path, out: Path, *, view: bool, pages: int) -> tuple[dict[str, 
             driver = start_browser()
             driver.get(url)
             for _ in range(pages - 1):
-                driver.switch_to.new_window("tab")
+                driver.switch_to.new_window("window")  # separate windows: all three draw
                 driver.get(url)
             api = url.split("?")[0].rstrip("/") + "/api/stats"
             while proc.poll() is None:

@@ -215,8 +215,19 @@ function setFrame(frame) {
   }
   if (frame.trail) view.trails = frame.trail;
   if (frame.ended && !view.ended) { view.ended = true; }
-  panels(); draw();
+  render();
 }
+
+// Drawing costs the machine the page runs on (often the ground station itself): a hidden tab
+// draws nothing, and the tables refresh at most 4 times a second; the map follows every frame.
+let lastPanels = 0;
+function render() {
+  if (document.hidden) return;
+  const now = performance.now();
+  if (now - lastPanels >= 250 || view.mode === "replay") { lastPanels = now; panels(); }
+  draw();
+}
+document.addEventListener("visibilitychange", render);
 
 function setScene(scene) {
   view.scene = scene;

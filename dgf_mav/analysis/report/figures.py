@@ -231,33 +231,54 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2], edges[1::2]))
 
 
+def _hole_occupancy(view: View) -> np.ndarray:
+    """(T', H) UAVs inside each hole at each kept instant, judged from positions."""
+    from dgf_mav.mission.scenario import scene_for
+
+    scene = scene_for(view.mission)
+    occ = np.zeros((len(view.t), len(scene.holes)), dtype=np.int64)
+    for k in range(len(view.t)):
+        inside = scene.in_hole(view.q[k])
+        inside = inside[inside >= 0]
+        if inside.size:
+            occ[k] = np.bincount(inside, minlength=len(scene.holes))
+    return occ
+
+
 def holes(view: View) -> Figure:
     names = view.hole_names
-    fig = _figure((11.0, 8.5), view, "hole timeline: passage right (S3 until through) per hole, crossings ×, "
-                  "red: two rights at once; motion states; UAVs through")
+    mode = getattr(getattr(view.mission, "game", None), "mode", None)
+    fig = _figure((11.0, 8.5), view, f"hole timeline{f' ({mode})' if mode else ''}: passage rights (S3 until "
+                  "through, two rows so overlaps show), green | grant, × crossing, red | two in a hole")
     ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True, height_ratios=[2, 1.3, 1.3])
     rec = view.record
     t_all = np.asarray(rec.t)
     state_all, hole_all, through_all = np.asarray(rec.state), np.asarray(rec.hole), np.asarray(rec.through)
     crossings = {(e.get("uav"), e.get("hole")): e["t"] for e in rec.events
                  if e.get("kind") in ("cross", "pass") and e.get("t") is not None}
+    grants = [e for e in rec.events if e.get("kind") == "grant" and e.get("t") is not None]
     lanes = max(len(names), 1)
+    occupancy = _hole_occupancy(view)
     for h, name in enumerate(names):
+        order = [e["uav"] for e in grants if e.get("hole") == name]
         for i in range(view.n):
             # the passage right until the UAV is through; S3 kept past the wall is exit clearance
+            rank = order.index(i) if i in order else 0
+            y = h + (0.17 if rank % 2 else -0.17)
             for a, b in _runs((state_all[:, i] == 3) & (hole_all[:, i] == h) & ~through_all[:, i]):
                 t0, t1 = t_all[a], t_all[b - 1]
-                ax1.barh(h, max(t1 - t0, 0.05), left=t0, height=0.6, color=hole_colour(h), alpha=0.55,
+                ax1.barh(y, max(t1 - t0, 0.05), left=t0, height=0.3, color=hole_colour(h), alpha=0.55,
                          edgecolor="black", linewidth=0.4)
                 if view.n <= 40:
-                    ax1.text(t0, h + 0.33, str(i + 1), fontsize=6, va="bottom")
+                    ax1.text(t0, y + 0.16, str(i + 1), fontsize=6, va="bottom")
             tc = crossings.get((i, name))
             if tc is not None:
-                ax1.plot([tc], [h], marker="x", color="black", ms=5)
-        occupied = ((state_all == 3) & (hole_all == h) & ~through_all).sum(axis=1)
-        if occupied.max(initial=0) > 1:
-            bad = t_all[occupied > 1]
-            ax1.plot(bad, np.full(bad.shape, h - 0.4), "|", color="red", ms=6)
+                ax1.plot([tc], [y], marker="x", color="black", ms=5)
+        tg = [e["t"] for e in grants if e.get("hole") == name]
+        ax1.plot(tg, np.full(len(tg), h - 0.42), "|", color="green", ms=7)
+        if h < occupancy.shape[1] and occupancy[:, h].max(initial=0) > 1:
+            bad = view.t[occupancy[:, h] > 1]
+            ax1.plot(bad, np.full(bad.shape, h - 0.42), "|", color="red", ms=9)
     ax1.set_yticks(range(lanes), names or ["-"])
     ax1.set_ylim(-0.7, lanes - 0.3)
     ax1.set_ylabel("hole")
@@ -271,8 +292,13 @@ def holes(view: View) -> Figure:
     hole_v = view.hole
     for h, name in enumerate(names):
         ax3.step(view.t, (through & (hole_v == h)).sum(axis=1), where="post", color=hole_colour(h), label=f"via {name}")
+        queue = [(e["t"], len(e.get("order") or [])) for e in rec.events
+                 if e.get("kind") == "queue" and e.get("hole") == name and e.get("t") is not None]
+        if queue:
+            tq, nq = zip(*queue)
+            ax3.step(tq, nq, where="post", color=hole_colour(h), ls="--", lw=0.8, label=f"queued at {name}")
     ax3.step(view.t, through.sum(axis=1), where="post", color="black", lw=1.5, label="total")
-    ax3.set_ylabel("UAVs through")
+    ax3.set_ylabel("UAVs through / queued")
     ax3.set_ylim(0, max(view.n, 1) * 1.05)
     ax3.legend(fontsize=7, loc="upper left")
     ax3.grid(alpha=0.3)

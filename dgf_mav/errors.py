@@ -6,10 +6,17 @@
     ├── InputError              bad input from the user: exit 2
     │   ├── MissionError        mission file invalid (names file and field)
     │   └── UrlError            a --connect / --mqtt URL that cannot be parsed
-    ├── LinkError               MAVLink link failure: no heartbeat, lost vehicles: exit 3
+    ├── LinkError               the vehicles cannot be flown: exit 3 — no heartbeat, lost vehicles,
+    │   │                       an autopilot that is neither PX4 nor ArduPilot, unsafe failsafe
+    │   │                       parameters (flight/backstops), a child process (mock, SITL) that died
     │   ├── CommandError        a command refused or never acknowledged (carries id and result)
     │   └── NotConnected        no heartbeat from a vehicle yet, so it cannot be addressed
-    └── InternalError           a flight task failed; the safe stop was made: exit 4
+    └── InternalError           a flight task raised or hung, a socket callback raised, the record
+                                or tlog could not be written; the safe stop was made and the
+                                record says which task and why (``internal_error``): exit 4
+
+A stall (the process held longer than ``stall_limit_s``) is not an error but an abort: the
+safe stop is made and the run exits 1 with ``aborted: stall`` in metrics.json.
 
 Anything else that escapes is a bug, reported in one line and mapped to exit 4 too.
 Messages are one line and say what to fix; tracebacks are only shown with ``--debug``.

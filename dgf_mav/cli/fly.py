@@ -200,7 +200,7 @@ async def _fly(args: argparse.Namespace, mission: Any, endpoints: list[Endpoint]
     from dgf_mav.flight.status import StatusView
 
     status = StatusView(quiet=args.quiet)
-    sitl = None
+    sitl = swarm = None
     async with contextlib.AsyncExitStack() as stack:
         hub = await stack.enter_async_context(live_view(args.view_access, mission))
         if sitl_plan is not None:
@@ -238,12 +238,13 @@ async def _fly(args: argparse.Namespace, mission: Any, endpoints: list[Endpoint]
         stack.callback(status.close)
         if hub is not None:
             stack.callback(attach_view(hub, flight, meter).cancel)
-        if bridge is not None:
-            pump = asyncio.create_task(_pump_commands(bridge, flight))
-            stack.callback(pump.cancel)
+        if bridge is not None:  # supervised by the flight: a crash is a safe stop and exit 4
+            flight.attach("mqtt-commands", _pump_commands(bridge, flight))
         if sitl is not None:  # an instance that dies ends the flight: safe stop of the others, exit 3
-            watcher = asyncio.create_task(sitl.watch(lambda message: flight.abort(f"SITL instance died: {message}")))
-            stack.callback(watcher.cancel)
+            flight.attach("sitl-watch", sitl.watch(
+                lambda message: flight.fail(LinkError(f"SITL instance died: {message}"))))
+        elif swarm is not None:  # the mock child exiting (ports taken, bad arguments) ends it too, exit 3
+            flight.attach("mock-watch", swarm.watch(lambda message: flight.fail(LinkError(message))))
         result = await _run_with_signals(flight, status)
         if forwarder is not None:
             result = {**result, "forward": {"to": str(forwarder.endpoint), **forwarder.stats.as_dict()}}

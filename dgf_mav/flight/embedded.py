@@ -10,10 +10,16 @@ instance on 14540+ (or a second flight) is never disturbed. The child runs in it
 The mock knows nothing of missions: we hand it the spawn points as data, a positions file
 (``mock_positions.json`` in the run's out dir, or a private temporary folder without one)
 plus the mission origin, so it stands exactly where ``sim`` would put the swarm.
+
+Its stderr is read all along (a full pipe would stall the child) and its last lines kept: a
+child that exits during the flight ("Address already in use", a bad argument) ends the run at
+once through :meth:`EmbeddedSwarm.watch`, with the child's own words, instead of a 30 s wait
+for MAVLink that never comes.
 """
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
 import json
 import os
@@ -21,14 +27,16 @@ import shutil
 import signal
 import sys
 import tempfile
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from dgf_mav.errors import LinkError
 from dgf_mav.link.ports import free_udp_block
 from dgf_mav.link.urls import Endpoint
 from dgf_mav.mission import load_mission
 from dgf_mav.mission.scenario import initial_positions
+
+__all__ = ["EmbeddedSwarm", "POSITIONS_FILE"]
 
 POSITIONS_FILE = "mock_positions.json"
 
@@ -46,6 +54,8 @@ class EmbeddedSwarm:
     process: asyncio.subprocess.Process | None = None
     base_port: int = 0
     _tmp: str | None = None
+    stderr_tail: collections.deque = field(default_factory=lambda: collections.deque(maxlen=20))
+    _reader: asyncio.Task | None = None
 
     @property
     def endpoints(self) -> list[Endpoint]:
@@ -69,7 +79,24 @@ class EmbeddedSwarm:
         self.process = await asyncio.create_subprocess_exec(
             *args, env=env, stdin=asyncio.subprocess.DEVNULL, stdout=asyncio.subprocess.DEVNULL,
             stderr=asyncio.subprocess.PIPE, start_new_session=True)  # our Ctrl-C must not kill it first
+        self._reader = asyncio.create_task(self._read_stderr(), name="mock-stderr")
         return self
+
+    async def _read_stderr(self) -> None:
+        assert self.process is not None and self.process.stderr is not None
+        async for raw in self.process.stderr:
+            line = raw.decode("utf-8", "replace").rstrip()
+            if line:
+                self.stderr_tail.append(line)
+
+    async def watch(self, on_exit: Callable[[str], None]) -> None:
+        """Wait for the child; if it exits (on its own: we are still flying), ``on_exit(message)``."""
+        assert self.process is not None
+        await self.process.wait()
+        if self._reader is not None:
+            with contextlib.suppress(asyncio.TimeoutError):
+                await asyncio.wait_for(asyncio.shield(self._reader), 2.0)
+        on_exit(self.failed() or "embedded mock swarm exited")
 
     async def __aexit__(self, *exc: object) -> None:
         await self.stop()
@@ -92,11 +119,16 @@ class EmbeddedSwarm:
         """The mock's error line if it exited (bad arguments, ports taken)."""
         if self.process is None or self.process.returncode is None:
             return None
-        return f"embedded mock swarm exited with code {self.process.returncode}"
+        last = self.stderr_tail[-1] if self.stderr_tail else "no message"
+        return f"embedded mock swarm exited with code {self.process.returncode}: {last}"
 
     async def stop(self) -> None:
         try:
             await self._stop_process()
+            if self._reader is not None:
+                self._reader.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await self._reader
         finally:
             if self._tmp is not None:
                 shutil.rmtree(self._tmp, ignore_errors=True)

@@ -3,7 +3,9 @@ to the operator) the terminal, in that order, stamped with mission and flight ti
 
 Why one place: an event that reaches MQTT but not the record (or the other way round) makes
 a post-mortem disagree with what the operator saw. Observer failures are counted, not raised:
-a broken dashboard must not stop a swarm, but the count shows up in metrics.json.
+a broken dashboard must not stop a swarm, but the count and the last error show up in
+metrics.json. The record and the status line are different: a failure there goes to
+``on_sink_error`` (the flight's supervisor), which makes the safe stop.
 """
 from __future__ import annotations
 
@@ -17,24 +19,26 @@ from dgf_mav.record import RecordWriter
 __all__ = ["EventLog", "LOUD", "WARN"]
 
 SAFETY = {"geofence_breach", "altitude_limit", "separation_hold", "sysid_collision", "foreign_vehicle",
-          "telemetry_rejected", "param_unsafe", "battery_low"}
-LOUD = {"ready", "offboard_refused", "armed", "climb", "start", "dgf_end", "hold", "land", "landed", "stale",
+          "telemetry_rejected", "param_unsafe", "fence_rejected", "battery_low"}
+LOUD = {"ready", "ready_wait", "offboard_refused", "armed", "climb", "start", "dgf_end", "hold", "land", "landed", "stale",
         "failsafe", "vehicle_back", "stall", "abort", "pause", "resume", "hold_failed", "climb_timeout",
-        "command_rejected", "vehicle_reboot", "internal_error", *SAFETY}
+        "command_rejected", "vehicle_reboot", "internal_error", "autopilot_refused", "safe_stop_timeout", *SAFETY}
 WARN = {"stale", "failsafe", "vehicle_back", "stall", "abort", "hold_failed", "climb_timeout", "command_rejected",
-        "vehicle_reboot", "internal_error", *SAFETY}
+        "vehicle_reboot", "internal_error", "autopilot_refused", "safe_stop_timeout", *SAFETY}
 
 
 class EventLog:
     """Fan-out of flight events; ``mission_t`` and ``flight_t`` are read at emit time."""
 
     def __init__(self, *, mission_t: Callable[[], float], flight_t: Callable[[], float],
-                 status: StatusView, observer: Observer | None = None) -> None:
+                 status: StatusView, observer: Observer | None = None,
+                 on_sink_error: Callable[[str, BaseException], None] | None = None) -> None:
         self._mission_t = mission_t
         self._flight_t = flight_t
         self.status = status
         self.observer = observer
         self.record: RecordWriter | None = None
+        self._on_sink_error = on_sink_error
         self.observer_errors = 0
         self.last_observer_error: str | None = None
 
@@ -42,12 +46,26 @@ class EventLog:
         t = self._mission_t() if t is None else t
         event = {"t": round(float(t), 4), "kind": kind, "flight_t": round(self._flight_t(), 3), **data}
         if self.record is not None and not self.record.closed:
-            self.record.event(t, kind, **{k: v for k, v in event.items() if k not in ("t", "kind")})
+            try:
+                self.record.event(t, kind, **{k: v for k, v in event.items() if k not in ("t", "kind")})
+            except Exception as err:  # noqa: BLE001 - the record is lost: that is the flight's failure
+                self.record = None
+                self._sink_failed("record", err)
         self.notify(event)
         if kind in LOUD:
             detail = " ".join(f"{k}={v}" for k, v in data.items())
-            self.status.log(f"[{self._flight_t():7.1f}s] {kind} {detail}".rstrip(), warning=kind in WARN)
+            try:
+                self.status.log(f"[{self._flight_t():7.1f}s] {kind} {detail}".rstrip(), warning=kind in WARN)
+            except Exception as err:  # noqa: BLE001 - see _sink_failed
+                self._sink_failed("status", err)
         return event
+
+    def _sink_failed(self, sink: str, err: Exception) -> None:
+        """The record and the status line are part of the flight, not optional watchers:
+        their failure goes to the supervisor (safe stop), or up if there is none."""
+        if self._on_sink_error is None:
+            raise err
+        self._on_sink_error(sink, err)
 
     def notify(self, event: dict[str, Any]) -> None:
         """Pass an event to the observer only (e.g. the final ``end`` after the record is closed)."""

@@ -82,6 +82,16 @@ class Fleet:
                 raise LinkError(f"sysid collision: {a.endpoint} and {b.endpoint} both answer as MAVLink system "
                                 f"{s.target[0]} (component {s.target[1]}); give every vehicle its own MAV_SYS_ID")
 
+    def check_autopilots(self, emit: Callable[..., Any], after: int = 3) -> None:
+        """A link where only an autopilot we cannot fly answers (``after`` heartbeats of it and
+        none of PX4/ArduPilot) is refused at once, naming it, instead of a timeout."""
+        for s in self.sessions:
+            if s.target is None:
+                for (sysid, _), (name, count) in s.unsupported.items():
+                    if count >= after:
+                        raise LinkError(f"{s.endpoint}: system {sysid} is {name}; dgf-mav flies PX4 and "
+                                        f"ArduPilot only (their mode numbers mean something else elsewhere)")
+
     def uplink_estimate(self, now: float) -> float:
         """Median one-way delay over vehicles with a measured round trip; refreshed each second."""
         if now >= self._next_uplink:
@@ -90,18 +100,21 @@ class Fleet:
             self._uplink = statistics.median(measured) if measured else 0.0
         return self._uplink
 
-    async def heartbeats(self) -> None:
-        """GCS heartbeat at 1 Hz mission time on every link (PX4 counts a GCS as connected by it)."""
+    async def heartbeats(self, beat: Callable[[], None] = lambda: None) -> None:
+        """GCS heartbeat at 1 Hz mission time on every link (PX4 counts a GCS as connected by it);
+        ``beat`` tells the supervisor the task is alive."""
         while True:
             for s in self.sessions:
                 s.send_gcs_heartbeat()
+            beat()
             await self.clock.sleep(1.0)
 
-    async def timesync(self) -> None:
+    async def timesync(self, beat: Callable[[], None] = lambda: None) -> None:
         while True:
             for s in self.sessions:
                 if s.target is not None:
                     s.send_timesync()
+            beat()
             await self.clock.sleep(1.0)
 
     def link_summary(self, *, tlog_frames: int) -> dict[str, Any]:

@@ -1,19 +1,17 @@
-"""The ground controller's script: connect, arm, climb, fly DGF through the wall, hold, stop safely.
+"""The ground controller's script: connect, audit, arm, climb, fly the game, hold, stop safely.
 
 One :class:`Flight` owns a :class:`~dgf_mav.flight.fleet.Fleet` of vehicle sessions and one
-control loop. The loop runs from the moment setpoints must stream (before OFFBOARD) to the safe
-stop, at ``dt / time_scale`` wall seconds on absolute deadlines; each cycle is
-:class:`~dgf_mav.flight.cycle.ControlCycle` (snapshot → predict → core → guidance → envelope)
-followed by the I/O this module owns: setpoints out, record, metrics, observers.
+control loop on absolute deadlines (``dt / time_scale`` wall seconds); each cycle is the pure
+:class:`~dgf_mav.flight.cycle.ControlCycle` (snapshot → predict → controller → guidance →
+envelope) plus the I/O owned here: setpoints out, record, metrics, observers. The phases are
+plain awaits in :meth:`Flight._mission`; the operator API only flips flags the loop and the
+phases read, so a signal handler, an MQTT message or the web view can call it alike.
 
-The phases (``connect → ready → arming → climb → dgf → hold [→ land]``) are plain awaits in
-:meth:`Flight._mission`; the operator API (:meth:`abort`, :meth:`pause`, :meth:`resume`,
-:meth:`land`, :meth:`command`) only flips flags the loop and the phases look at, so it can
-be called from a signal handler, an MQTT message or the web view alike.
-
-Fail closed: a cycle that ends more than ``stall_limit_s`` (mission time) after its deadline
-sends nothing, so a stalled controller stops the stream and the autopilot's offboard-loss
-failsafe takes over, instead of flying the swarm on stale decisions.
+Supervised (:mod:`~dgf_mav.flight.supervisor`): a task that raises or hangs, an exception in a
+socket callback, a record/tlog/status write that fails — each makes the safe stop
+(:mod:`~dgf_mav.flight.stop`), an ``internal_error`` event, ``error`` in metrics.json and
+:class:`~dgf_mav.errors.InternalError` out of :meth:`Flight.run` (exit 4). A loop that did
+not run for ``stall_limit_s`` never streams again (:mod:`~dgf_mav.flight.stall`).
 """
 from __future__ import annotations
 
@@ -28,20 +26,27 @@ import numpy as np
 
 from dgf_mav.analysis.metrics import MetricsAccumulator
 from dgf_mav.analysis.truth import TruthScorer
-from dgf_mav.errors import CommandError, LinkError
+from dgf_mav.analysis.settle import SettleRule
+from dgf_mav.core.interface import ControllerFactory, SwarmController, resolve_controller
+from dgf_mav.errors import DgfMavError, InternalError
+from dgf_mav.flight import phases
+from dgf_mav.flight.backstops import audit as audit_backstops
 from dgf_mav.flight.cycle import ControlCycle, CycleInput
 from dgf_mav.flight.events import EventLog
 from dgf_mav.flight.fleet import Fleet
 from dgf_mav.flight.guidance import Guidance, Limits
 from dgf_mav.flight.options import OPERATOR_COMMANDS, FlightOptions, Observer
-from dgf_mav.flight.predictor import bind_profiles, make_predictor, predictor_summary
-from dgf_mav.flight import phases
+from dgf_mav.flight.predictor import bind_profiles, make_predictor
 from dgf_mav.flight.readiness import wait_ready
 from dgf_mav.flight.roster import Roster
 from dgf_mav.flight.safety import SafetyEnvelope
 from dgf_mav.flight.scheduler import LoopStats, Ticker
-from dgf_mav.flight.snapshot import status_dict, swarm_snapshot
+from dgf_mav.flight.outputs import Outputs
+from dgf_mav.flight.stall import StallWatch
+from dgf_mav.flight.stop import on_failure, on_stall, safe_stop, watchdog_tick
 from dgf_mav.flight.status import StatusView
+from dgf_mav.flight.summary import finish
+from dgf_mav.flight.supervisor import GuardedTlog, Supervisor
 from dgf_mav.link.clock import ScaledClock
 from dgf_mav.link.frames import Geodetic, MissionFrame
 from dgf_mav.link.session import VehicleSession
@@ -58,7 +63,8 @@ __all__ = ["Flight", "FlightOptions", "Observer"]
 
 
 class Flight:
-    """One flight of one swarm. ``await flight.run()`` returns the metrics dict."""
+    """One flight of one swarm; ``await flight.run()`` returns the metrics dict. ``controller``: a
+    :class:`~dgf_mav.core.interface.SwarmController`, a factory ``(mission, n)``, or the mission's DGF."""
 
     def __init__(
         self,
@@ -71,6 +77,7 @@ class Flight:
         observer: Observer | None = None,
         status: StatusView | None = None,
         rx_taps: Sequence[Callable[[int], Callable[[bytes], None]]] = (),
+        controller: SwarmController | ControllerFactory | None = None,
     ) -> None:
         if len(endpoints) != mission.swarm.count:
             mission = mission.with_overrides(**{"swarm.count": len(endpoints)})
@@ -85,7 +92,8 @@ class Flight:
         o = mission.origin
         self.frame = MissionFrame(Geodetic(o.lat, o.lon, o.alt))
         self.table = TelemetryTable(n)
-        self.controller = make_controller(mission, algo=options.algo, n=n)
+        self.controller = resolve_controller(controller, mission, n,
+                                             lambda m, k: make_controller(m, algo=options.algo, n=k))
         self.predictor = make_predictor(options.predictor, tau=options.tau,
                                         a_max=min(options.vehicle_accel, mission.control.max_accel),
                                         response=mission.vehicle.response)
@@ -97,13 +105,19 @@ class Flight:
         self.metrics = MetricsAccumulator(mission, n)
         self.truth = TruthTable(n, self.frame)  # simulator truth (SITL only): scored, never flown on
         self.truth_scorer = TruthScorer(mission, n, self.truth, self.out_dir)
+        self.settle = SettleRule(options.settle_s)
         self.period_wall = c.dt / options.time_scale
         self.stats = LoopStats(self.period_wall, options.time_scale)
+        self.supervisor = Supervisor(lambda failure: on_failure(self, failure))
+        self.outputs = Outputs(self)
         self.events = EventLog(mission_t=lambda: self._mission_t, flight_t=self.clock.now, status=self.status,
-                               observer=observer)
+                               observer=observer, on_sink_error=self.supervisor.fail)
+        self.stall = StallWatch((options.stall_limit_s or 1.0) / options.time_scale, lambda gap: on_stall(self, gap),
+                                streaming=lambda: bool(self.roster.streaming.any()))
         self.roster = Roster(n, self.event)
         self.fleet = Fleet([], self.clock)
         self._rx_taps = list(rx_taps)  # per vehicle index: who else sees its datagrams (GCS mirror, loss meter)
+        self._attached: list[tuple[str, Awaitable[Any]]] = []
         self.record: RecordWriter | None = None
         self.tlog: TlogWriter | None = None
         # flight state, read by the loop every cycle
@@ -115,20 +129,18 @@ class Flight:
         self._paused_total = 0.0
         self._paused_since: float | None = None
         self._mission_t = 0.0
-        self._done_since: float | None = None
         self._out = None
         self._dgf_done = asyncio.Event()
         self._abort = asyncio.Event()
         self._land_requested = False
         self._stop_loop = False
-        self._stalled = False
-        self._next_state = 0.0
-        self._next_status = 0.0
+        self._loop_task: asyncio.Task | None = None
         self.rejected_commands = 0
         self.abort_reason: str | None = None
         self.result: dict[str, Any] | None = None
         self.error: str | None = None
-        self._tasks: list[asyncio.Task] = []
+        self.backstops: dict[str, Any] = {}
+        self._external_error: DgfMavError | None = None
 
     @property
     def sessions(self) -> list[VehicleSession]:
@@ -184,6 +196,19 @@ class Flight:
         self.event("land_requested")
         self._dgf_done.set()
 
+    def attach(self, name: str, coro: Awaitable[Any]) -> None:
+        """Run ``coro`` (a command pump, a watcher) under this flight's supervision from
+        :meth:`run` on: if it raises, the flight makes its safe stop and fails with exit 4."""
+        self._attached.append((name, coro))
+
+    def fail(self, error: DgfMavError) -> None:
+        """End the flight for a reason from outside it (a child process died): safe stop, then
+        :meth:`run` raises ``error`` (its exit code)."""
+        if self._external_error is None:
+            self._external_error = error
+            self.error = str(error)
+            self.abort(str(error)[:200])
+
     def event(self, kind: str, *, t: float | None = None, **data: Any) -> None:
         self.events.emit(kind, t=t, **data)
 
@@ -192,16 +217,26 @@ class Flight:
 
     # ---- the flight --------------------------------------------------------------------------
     async def run(self) -> dict[str, Any]:
-        if self.out_dir is not None:
-            self.record = RecordWriter(self.out_dir, self.mission, self.n, hole_names=self.controller.hole_names)
-            self.events.record = self.record
-            self.tlog = TlogWriter(self.out_dir / "flight.tlog")
+        loop = asyncio.get_running_loop()
+        previous_handler = loop.get_exception_handler()
+        loop.set_exception_handler(self.supervisor.loop_exception)
         started = time.perf_counter()
-        main: asyncio.Task | None = None
+        sup = self.supervisor
+        link_error: DgfMavError | None = None
         try:
+            if self.out_dir is not None:
+                self.record = RecordWriter(self.out_dir, self.mission, self.n, hole_names=self.controller.hole_names)
+                self.events.record = self.record
+                self.tlog = TlogWriter(self.out_dir / "flight.tlog")
             await self._open()
-            self._spawn(self.fleet.heartbeats(), "gcs-heartbeat")
-            self._spawn(self.fleet.timesync(), "timesync")
+            beat = max(2.0, 5.0 / self.opt.time_scale)  # wall s: 1 Hz mission tasks, generous
+            sup.spawn(self.fleet.heartbeats(lambda: sup.beat("gcs-heartbeat")), "gcs-heartbeat", forever=True,
+                      beat_limit_s=beat)
+            sup.spawn(self.fleet.timesync(lambda: sup.beat("timesync")), "timesync", forever=True, beat_limit_s=beat)
+            sup.spawn(sup.watch(on_late=lambda gap: watchdog_tick(self, gap)), "watchdog", forever=True)
+            while self._attached:
+                name, coro = self._attached.pop(0)
+                sup.spawn(coro, name)
             main = asyncio.create_task(self._mission(), name="mission")
             aborted = asyncio.create_task(self._abort.wait(), name="abort-wait")
             await asyncio.wait({main, aborted}, return_when=asyncio.FIRST_COMPLETED)
@@ -210,60 +245,57 @@ class Flight:
                 main.cancel()
                 with contextlib.suppress(asyncio.CancelledError):
                     await main
-                await self._safe_stop()
-            else:
-                try:
-                    main.result()
-                except (LinkError, CommandError):
-                    await self._safe_stop()
-                    raise
-        except asyncio.CancelledError:
-            if main is not None:
-                main.cancel()
-            raise
-        except LinkError as err:
-            self.error = str(err)
-            raise
+            elif main.exception() is not None:
+                exc = main.exception()
+                if isinstance(exc, DgfMavError):
+                    link_error = exc
+                    self.error = str(exc)
+                else:
+                    sup.fail("mission", exc)
+            if link_error is not None or self._abort.is_set():
+                await safe_stop(self)
         finally:
             self._stop_loop = True
-            for task in self._tasks:
-                task.cancel()
-            for task in self._tasks:
-                with contextlib.suppress(asyncio.CancelledError, Exception):
-                    await task
-            self.result = self._finish(time.perf_counter() - started)
+            for _, coro in self._attached:  # never started (the flight failed before)
+                getattr(coro, "close", lambda: None)()
+            await sup.stop()
+            loop.set_exception_handler(previous_handler)
+            self.result = finish(self, time.perf_counter() - started)
             self.events.notify({"t": round(self._mission_t, 4), "kind": "end", "metrics": self.result})
+        if sup.failure is not None:
+            where = f"; record: {self.out_dir}/" if self.out_dir is not None else ""
+            raise InternalError(f"{sup.failure.message}; the vehicles were stopped (Hold){where}") \
+                from sup.failure.error
+        if link_error is not None or self._external_error is not None:
+            raise self._external_error or link_error
         return self.result
 
     async def _open(self) -> None:
+        tlog = GuardedTlog(self.tlog, self.supervisor.fail) if self.tlog is not None else None
         for i, ep in enumerate(self.endpoints):
             self.fleet.sessions.append(VehicleSession(
                 i, ep, transport=self.transport, table=self.table, clock=self.clock, frame=self.frame,
-                signing=self.opt.signing, sysid=self.opt.sysid, compid=self.opt.compid, tlog=self.tlog,
+                signing=self.opt.signing, sysid=self.opt.sysid, compid=self.opt.compid, tlog=tlog,
                 retry=self.opt.retry, position_hz=self.opt.position_hz, on_event=self._link_event,
                 truth=self.truth))
             self.fleet.sessions[-1].rx_taps.extend(make(i) for make in self._rx_taps)
+            self.fleet.sessions[-1].max_speed = self.mission.control.max_speed  # ArduPilot's velocity lead stays under it
         await self.fleet.open()
-
-    def _spawn(self, coro: Awaitable[Any], name: str) -> asyncio.Task:
-        task = asyncio.ensure_future(coro)
-        task.set_name(name)
-        self._tasks.append(task)
-        return task
 
     async def _mission(self) -> None:
         self.phase = "ready"
-        await wait_ready(self.fleet, timeout_s=self.opt.ready_timeout_s, spawn=self._spawn, emit=self.event,
-                         progress=lambda ready, n: self._status_update({"phase": "ready", "ready": ready, "n": n},
-                                                                       force=False))
+        await wait_ready(self.fleet, timeout_s=self.opt.ready_timeout_s, spawn=self.supervisor.spawn, emit=self.event,
+                         progress=self.outputs.ready_progress)
         for s in self.sessions:
             s.freeze_origin()
         bind_profiles(self.predictor, [s.dialect.name if s.dialect else None for s in self.sessions])
+        await audit_backstops(self)
         self.phase = "arming"
         roster = self.roster
         # PX4 wants the stream before OFFBOARD; ArduPilot gets none until it has climbed.
         roster.streaming[:] = [s.dialect is None or s.dialect.setpoints_before_offboard for s in self.sessions]
-        self._spawn(self._loop(), "control-loop")
+        self._loop_task = self.supervisor.spawn(self._loop(), "control-loop", forever=True,
+                                                beat_limit_s=max(2.0, 20 * self.period_wall))
         if roster.streaming.any():
             await self.clock.sleep(self.opt.offboard_warmup_s)
         await self.fleet.all(lambda s: phases.enter_offboard(self, s), "entering OFFBOARD")
@@ -280,7 +312,6 @@ class Flight:
         if self.opt.land or self._land_requested:
             await phases.land_all(self)
 
-    # ---- phases ------------------------------------------------------------------------------
     async def _fly_dgf(self) -> None:
         if self._land_requested:
             return
@@ -292,33 +323,25 @@ class Flight:
         self.event("start", n=self.n, predictor=self.predictor.name)
         await self._dgf_done.wait()
 
-    async def _safe_stop(self) -> None:
-        """Abort path: everyone airborne gets zero velocity until it acks Hold."""
-        if not self.roster.in_flight.any():
-            self.roster.streaming[:] = False
-            return
-        self.paused = True
-        self._dgf_done.set()
-        await phases.hold_all(self)
-        if self._land_requested:
-            await phases.land_all(self)
-
     # ---- the control loop --------------------------------------------------------------------
     async def _loop(self) -> None:
         ticker = Ticker(self.period_wall, self.stats)
         self.stats.started = time.monotonic()
+        self.stall.reset()
         async for late in ticker:
             if self._stop_loop:
                 return
             start = time.monotonic()
-            self._cycle(ticker.deadline)
+            self.supervisor.beat("control-loop")
+            self._cycle()
             self.stats.cycle(late, time.monotonic() - start)
 
-    def _cycle(self, deadline_wall: float) -> None:
+    def _cycle(self) -> None:
+        roster = self.roster
+        self.stall.check()
         now = self.clock.now()
         snap = self.table.snapshot()
         t_eff = now + self.fleet.uplink_estimate(now)
-        roster = self.roster
         age = now - snap.arrival_t
         fresh = age <= self.mission.safety.stale_after_s
         roster.watch(self.sessions, fresh, age, judge_modes=self.phase in ("climb", "dgf"))
@@ -333,25 +356,18 @@ class Flight:
             self.event(ev.pop("kind"), **ev)
         if result.out is not None:
             self._after_dgf_step(t_game, snap.ned, snap.vel, result.out, active)
-        late = (time.monotonic() - deadline_wall) * self.clock.scale
-        if late > self.opt.stall_limit_s:
-            self.stats.stalls += 1
-            if not self._stalled:
-                self.event("stall", late_s=round(late, 3))
-            self._stalled = True
-        else:
-            self._stalled = False
-            send = np.flatnonzero(roster.streaming & active)
+        if not self.stall.stalled:  # after a stall nothing is sent again: the failsafe has them
             vl, al = result.v_sp.tolist(), result.a_ff.tolist()
             sessions = self.sessions
-            for i in send:
+            for i in np.flatnonzero(roster.streaming & active):
                 sessions[i].send_setpoint(vl[i], al[i])
+        self.stall.sent()
         self.cycle.sent(t_eff, result)
         self.stats.ages(now - snap.sample_t[active & fresh])
-        self._publish(snap.ned, snap.vel, fresh, now - snap.sample_t)
+        self.outputs.publish(snap.ned, snap.vel, fresh, now - snap.sample_t)
 
     def _after_dgf_step(self, t: float, ned: np.ndarray, vel: np.ndarray, out, active: np.ndarray) -> None:
-        """Record, judge and decide the end of the DGF phase from the core's output."""
+        """Record, judge and decide the end of the DGF phase from the controller's output."""
         self._mission_t = t
         self._out = out
         q_meas = ned[:, :2]
@@ -364,68 +380,13 @@ class Flight:
             ev = dict(ev)
             kind = ev.pop("kind")
             self.event(kind, t=ev.pop("t", t), **ev)
-        through = out.through | ~active
-        if active.any() and through.all():
-            self._done_since = t if self._done_since is None else self._done_since
-            if t - self._done_since >= self.opt.settle_s:
-                self._finish_dgf("all through")
-        else:
-            self._done_since = None
-        if not active.any():
-            self._finish_dgf("no active vehicles")
-        elif t >= self.mission.control.duration_s:
-            self._finish_dgf("duration")
-
-    def _finish_dgf(self, why: str) -> None:
-        if not self._dgf_done.is_set():
+        # The core's "through" is what it believes; a vehicle that crossed the wall plane through
+        # solid wall is past the wall but not through a hole, so the end and its reason follow
+        # the metrics' crossing judgement (positions against the openings).
+        m = self.metrics
+        why = self.settle.update(t, out.through & (m.stage >= m.walls), active, self.mission.control.duration_s)
+        if why == "all through" and (m.last_hole[active] < 0).any():
+            why = f"all past the wall, {int((m.last_hole[active] < 0).sum())} through solid wall"
+        if why is not None and not self._dgf_done.is_set():
             self.event("dgf_end", reason=why)
             self._dgf_done.set()
-
-    # ---- outputs -----------------------------------------------------------------------------
-    def _publish(self, ned: np.ndarray, vel: np.ndarray, fresh: np.ndarray, ages: np.ndarray) -> None:
-        wall = time.monotonic()
-        if wall >= self._next_status:
-            self._status_update(self._status(), force=True)
-        if self.events.observer is None or wall < self._next_state:
-            return
-        self._next_state = wall + 1.0 / self.opt.state_rate_hz
-        self.events.state(swarm_snapshot(
-            t=self._mission_t, phase=self.phase, paused=self.paused, ned=ned, vel=vel, fresh=fresh,
-            excluded=self.roster.excluded, out=self._out, hole_names=self.controller.hole_names, ages=ages))
-
-    def _status(self) -> dict[str, Any]:
-        loop = ({"rate_hz": 1.0 / self.mission.control.dt, "overruns": self.stats.overruns, **self.stats.recent()}
-                if self.stats.cycles else None)
-        return status_dict(phase=self.phase, paused=self.paused, n=self.n, t=self._mission_t, out=self._out,
-                           hole_names=self.controller.hole_names, excluded=int(self.roster.excluded.sum()), loop=loop)
-
-    def _status_update(self, status: dict[str, Any], *, force: bool) -> None:
-        wall = time.monotonic()
-        if force or wall >= self._next_status:
-            self._next_status = wall + 0.25
-            self.status.update(status)
-
-    def _finish(self, wall_time: float) -> dict[str, Any]:
-        link = self.fleet.link_summary(tlog_frames=self.tlog.frames if self.tlog else 0)
-        extra = dict(mission=self.mission.name, algo=self.opt.algo, predictor=predictor_summary(self.predictor),
-                     time_scale=self.opt.time_scale, dt=self.mission.control.dt, wall_time_s=round(wall_time, 3),
-                     loop=self.stats.summary(), link=link, excluded=self.roster.summary(),
-                     aborted=self.abort_reason, error=self.error, rejected_commands=self.rejected_commands,
-                     observer_errors=self.events.observer_errors, phase_reached=self.phase,
-                     safety=dict(self.envelope.counts) if self.envelope is not None else {})
-        result = self.truth_scorer.apply(self.metrics.result(**extra))  # success on truth where there is one
-        if self.abort_reason is not None or self.error is not None:
-            result["success"] = False
-        with contextlib.suppress(Exception):
-            if self.record is not None:
-                for ev in self.metrics.crash_events:
-                    self.record.event(ev["t"], "wall_contact" if ev["kind"] == "contact" else "wall_crash",
-                                      **{k: v for k, v in ev.items() if k not in ("kind", "t")})
-                self.record.close(result)
-        with contextlib.suppress(Exception):
-            self.truth_scorer.close()
-        with contextlib.suppress(Exception):
-            if self.tlog is not None:
-                self.tlog.close()
-        self.fleet.close()
-        return result

@@ -39,7 +39,10 @@ class FlightOptions:
     ready_timeout_s: float = 30.0  # wall seconds: how long to wait for every vehicle
     land: bool = False
     position_hz: float = 50.0
-    stall_limit_s: float = 0.3  # mission s: a cycle this late sends nothing (fail closed)
+    # mission s without a cycle before the loop stops streaming for good; None: the vehicles' own
+    # offboard-loss timeout (shortest COM_OF_LOSS_T / GUID_TIMEOUT read by the backstop audit, else 1 s)
+    stall_limit_s: float | None = None
+    safe_stop_timeout_s: float = 15.0  # wall s: the safe stop never takes longer
     settle_s: float = 10.0  # mission s after all are through before the flight ends
     offboard_warmup_s: float = 1.2  # mission s of setpoints before OFFBOARD (PX4 wants > 1 s)
     climb_tolerance_m: float = 0.5

@@ -109,6 +109,7 @@ async def wait_ready(fleet: Fleet, *, timeout_s: float, spawn: Callable[[Awaitab
                 else:
                     emit("vehicle_ready", uav=s.index, after_s=round(now - started, 1))
         fleet.check_sysids(emit)
+        fleet.check_autopilots(emit)
         ready = sum(1 for w in waiting.values() if not w)
         progress(ready, n)
         text = waiting_text(waiting)

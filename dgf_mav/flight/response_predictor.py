@@ -220,6 +220,8 @@ class ResponsePredictor:
 
     # ---- report ----------------------------------------------------------------------------
     def summary(self) -> dict:
+        if not self.labels:  # never bound to vehicles (the flight ended before readiness)
+            return {"model": self.name, "profiles": {}, "vehicle_profile": []}
         return {"model": self.name, "profiles": {k: v.as_dict() for k, v in self.profiles.items()
                                                  if k in self.labels},
                 "vehicle_profile": list(self.labels),

@@ -4,6 +4,10 @@ Why not ``sleep(dt)`` after each cycle: the cycle's own run time and every sched
 would add up and the control rate would sag under load, which is exactly when it matters.
 Deadlines are ``t0 + k·period``; a late wake-up runs at once, and if whole periods were lost
 they are skipped (counted as overruns) rather than run back to back on stale data.
+
+Because of that re-basing, ``late`` only ever measures a cycle's own delay within one period:
+it cannot tell a suspended process from a busy one. Whether the loop stalled is measured
+elsewhere, as the wall time between cycles (:mod:`dgf_mav.flight.stall`).
 """
 from __future__ import annotations
 
@@ -12,6 +16,8 @@ import math
 import time
 
 import numpy as np
+
+__all__ = ["LoopStats", "Ticker"]
 
 
 class LoopStats:

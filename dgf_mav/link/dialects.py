@@ -194,8 +194,21 @@ def ardupilot(position_hz: float = 50.0) -> ArduPilotDialect:
     )
 
 
+# What we can fly. Anything else (MAV_AUTOPILOT_GENERIC, a companion computer, another GCS's
+# vehicle sim) would be sent PX4 mode numbers that mean something else to it: refused.
+SUPPORTED_AUTOPILOTS = (mavlink.MAV_AUTOPILOT_PX4, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
+
+
+def autopilot_name(autopilot: int) -> str:
+    entry = mavlink.enums["MAV_AUTOPILOT"].get(autopilot)
+    return entry.name if entry is not None else f"MAV_AUTOPILOT {autopilot}"
+
+
 def dialect_for(autopilot: int, *, position_hz: float = 50.0) -> Dialect:
-    """Pick by HEARTBEAT.autopilot; anything unknown is treated as PX4 (the common case)."""
+    """Pick by HEARTBEAT.autopilot; an autopilot not in :data:`SUPPORTED_AUTOPILOTS` is a ValueError
+    (the session never locks onto one, see ``VehicleSession.unsupported``)."""
     if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
         return ardupilot(position_hz)
-    return px4(position_hz)
+    if autopilot == mavlink.MAV_AUTOPILOT_PX4:
+        return px4(position_hz)
+    raise ValueError(f"{autopilot_name(autopilot)} is not supported (PX4 or ArduPilot only)")

@@ -34,7 +34,7 @@ from dgf_mav.link.boot import EKF_STATUS_REPORT, BootState
 from dgf_mav.link.clock import ScaledClock
 from dgf_mav.link.codec import DISABLED, MavCodec, SigningConfig
 from dgf_mav.link.commands import CommandSender, RetryPolicy
-from dgf_mav.link.dialects import Dialect, Mode, dialect_for
+from dgf_mav.link.dialects import SUPPORTED_AUTOPILOTS, Dialect, Mode, autopilot_name, dialect_for
 from dgf_mav.link.plausibility import VehicleClock, kinematics_problem, offset_problem
 from dgf_mav.link.frames import (
     Geodetic,
@@ -117,6 +117,7 @@ class VehicleSession:
         self.rejected: Counter[str] = Counter()  # telemetry refused, by reason
         self.foreign_frames = 0  # frames from other systems/components on this link
         self.foreign_autopilots: set[tuple[int, int]] = set()
+        self.unsupported: dict[tuple[int, int], tuple[str, int]] = {}  # src -> (autopilot name, heartbeats)
         self.origin_frozen = False
         self._global_refs: deque[tuple[int, Geodetic]] = deque(maxlen=8)
         self._local_refs: deque[tuple[int, np.ndarray]] = deque(maxlen=64)
@@ -141,6 +142,12 @@ class VehicleSession:
         if truth is not None:
             for msgid in TRUTH_MESSAGES:
                 self._handlers[msgid] = lambda msg, now: truth.on_message(self.index, msg, now)
+
+    def subscribe(self, msgid: int, handler: Callable[[Any, float], None]) -> None:
+        """Also decode ``msgid`` and hand each one to ``handler(msg, now)`` (PARAM_VALUE, ...)."""
+        self._handlers[msgid] = handler
+        if self.codec.wanted is not None:
+            self.codec.wanted = self.codec.wanted | {msgid}
 
     # ---- bytes ------------------------------------------------------------------------------
     async def open(self) -> None:
@@ -211,6 +218,14 @@ class VehicleSession:
             # sample from another address must not redirect our setpoints (with signing on,
             # nobody without the key can forge the heartbeat either).
             self.channel.confirm_sender()
+        if self.target is None and msg.autopilot not in SUPPORTED_AUTOPILOTS:
+            src = (msg.get_srcSystem(), msg.get_srcComponent())  # never locked onto: see dialects
+            name, count = self.unsupported.get(src, (autopilot_name(msg.autopilot), 0))
+            if count == 0 and len(self.unsupported) < 16:
+                self.on_event("autopilot_refused", {"uav": self.index, "sysid": src[0], "autopilot": name})
+            if count or len(self.unsupported) < 16:
+                self.unsupported[src] = (name, count + 1)
+            return
         if self.target is None:
             self.target = (msg.get_srcSystem(), msg.get_srcComponent())
             self.autopilot = msg.autopilot

@@ -13,87 +13,20 @@ import collections
 import logging
 import random
 import socket
+import threading
 import time
 import uuid
-from dataclasses import asdict, dataclass
 from typing import Any, AsyncIterator
 
 import aiomqtt
 
-from dgf_mav.jsonsafe import dumps
 from dgf_mav.mqtt._commands import BadCommand, parse_command
+from dgf_mav.mqtt._topics import NODELAY, BridgeStats, Topics, describe, encode
 from dgf_mav.mqtt._url import BrokerUrl, parse_broker_url
 
+__all__ = ["BridgeStats", "MqttBridge", "Topics", "encode"]
+
 log = logging.getLogger("dgf_mav.mqtt")
-
-NODELAY = (socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-
-
-@dataclass(frozen=True)
-class Topics:
-    """``dgf/<mission>/{state,events,cmd,status}``."""
-
-    mission: str
-
-    @property
-    def root(self) -> str:
-        return f"dgf/{self.mission}"
-
-    @property
-    def state(self) -> str:
-        return f"{self.root}/state"
-
-    @property
-    def events(self) -> str:
-        return f"{self.root}/events"
-
-    @property
-    def cmd(self) -> str:
-        return f"{self.root}/cmd"
-
-    @property
-    def status(self) -> str:
-        return f"{self.root}/status"
-
-
-@dataclass
-class BridgeStats:
-    """Counters a test or the flight summary can read; nothing here is ever reset."""
-
-    states_sent: int = 0
-    events_sent: int = 0
-    states_throttled: int = 0  # superseded by a newer snapshot within one rate period (by design)
-    states_dropped: int = 0  # superseded while the broker was away
-    events_dropped: int = 0  # queue full: the oldest event was discarded
-    unencodable: int = 0  # payloads that were not JSON-serialisable
-    commands: int = 0
-    bad_commands: int = 0
-    commands_dropped: int = 0  # nobody consumed commands fast enough
-    connects: int = 0
-    connect_failures: int = 0
-    disconnects: int = 0
-    last_error: str | None = None
-
-    @property
-    def dropped(self) -> int:
-        return self.states_dropped + self.events_dropped + self.unencodable
-
-    def as_dict(self) -> dict[str, Any]:
-        return {**asdict(self), "dropped": self.dropped}
-
-
-def encode(data: dict[str, Any]) -> bytes:
-    return dumps(data, compact=True).encode()
-
-
-def _describe(err: BaseException) -> str:
-    cause = err.__cause__
-    text = str(cause if cause is not None and str(cause) else err) or type(err).__name__
-    lowered = text.lower()
-    if "not authori" in lowered or "user name or password" in lowered or "username or password" in lowered:
-        text += " (check the user name and password in the MQTT URL)"
-    return text
-
 
 class MqttBridge:
     """Live telemetry out, operator commands in; an ``async with`` block around a flight.
@@ -137,6 +70,7 @@ class MqttBridge:
         self._next_state_at = 0.0
         self._commands: asyncio.Queue[str] = asyncio.Queue(maxsize=command_queue_size)
         self._loop: asyncio.AbstractEventLoop | None = None
+        self._loop_thread: int | None = None
         self._wake: asyncio.Event | None = None
         self._connected = asyncio.Event()
         self._client: aiomqtt.Client | None = None
@@ -149,6 +83,7 @@ class MqttBridge:
 
     async def __aenter__(self) -> "MqttBridge":
         self._loop = asyncio.get_running_loop()
+        self._loop_thread = threading.get_ident()
         self._wake = asyncio.Event()
         self._task = asyncio.create_task(self._run(), name=f"mqtt-bridge-{self.topics.mission}")
         return self
@@ -250,11 +185,7 @@ class MqttBridge:
     def _kick(self) -> None:
         if self._wake is None or self._loop is None:
             return
-        try:
-            same_loop = asyncio.get_running_loop() is self._loop
-        except RuntimeError:
-            same_loop = False
-        if same_loop:
+        if threading.get_ident() == self._loop_thread:  # called from the loop's own thread
             self._wake.set()
         elif not self._loop.is_closed():
             self._loop.call_soon_threadsafe(self._wake.set)
@@ -312,7 +243,7 @@ class MqttBridge:
         self._failures_in_row = 0
 
     def _on_lost(self, err: BaseException) -> None:
-        text = _describe(err)
+        text = describe(err)
         was_connected = self.connected
         if was_connected:
             self.stats.disconnects += 1

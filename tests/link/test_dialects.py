@@ -1,3 +1,4 @@
+import pytest
 from dgf_mav.link.dialects import Mode, TYPE_MASK_VEL_ACCEL, ardupilot, dialect_for, px4
 
 
@@ -28,6 +29,8 @@ def test_ardupilot_is_picked_by_heartbeat_and_uses_guided() -> None:
     assert d.mode_of(4) is Mode.OFFBOARD and d.mode_of(9) is Mode.LAND
     assert ardupilot().streams  # ArduPilot streams nothing until asked
     assert dialect_for(12).name == "px4"
+    with pytest.raises(ValueError, match="MAV_AUTOPILOT_GENERIC"):
+        dialect_for(0)  # never sent PX4 mode numbers
 
 
 def test_ardupilot_gets_velocity_only_led_by_the_acceleration_and_never_past_the_limit() -> None:

@@ -3,7 +3,8 @@
 Run: ``python benchmarks/passage.py`` (default: the bundled two-hole missions at N=8, 28, 50
 and 100, seeds 0-4) or pick with ``--cases two_holes_n28,three_holes --seeds 0-9``. Extra
 cases: ``random:N`` is a random layout per seed (wall distance, hole count, positions and
-widths drawn from the seed), ``name@N`` overrides the UAV count. Every run is an ideal
+widths drawn from the seed), ``off_centre`` two holes of different widths well to one side
+of the swarm, ``name@N`` overrides the UAV count. Every run is an ideal
 double-integrator simulation (``dgf-mav sim``); the table has success, passage time (mean,
 min, max over the runs that got everyone through), minimum pair distance after the first
 10 s, maximum hole occupancy, collisions, wall contacts and push-backs, and the ratio of the
@@ -38,7 +39,7 @@ def random_layout(n: int, seed: int) -> dict[str, Any]:
     centres: list[float] = []
     while len(centres) < count:
         c = float(rng.uniform(-40.0, 40.0))
-        if all(abs(c - o) >= 14.0 for o in centres):
+        if all(abs(c - o) >= 20.0 for o in centres):
             centres.append(c)
     holes = [{"name": f"H{k}", "center": [north, c], "width": round(float(rng.uniform(3.6, 4.6)), 2)}
              for k, c in enumerate(sorted(centres))]
@@ -51,8 +52,22 @@ def random_layout(n: int, seed: int) -> dict[str, Any]:
     }
 
 
+def off_centre() -> dict[str, Any]:
+    """Both holes well to one side of the swarm, different widths, the wall farther out."""
+    return {
+        "name": "off_centre",
+        "swarm": {"count": 16},
+        "walls": [{"start": [70, -150], "end": [70, 150],
+                   "holes": [{"name": "L", "center": [70, 38], "width": 3.8},
+                             {"name": "R", "center": [70, 64], "width": 4.4}]}],
+        "targets": {"L": [100, 38], "R": [100, 64]},
+    }
+
+
 def case_mission(case: str, seed: int) -> tuple[Mission, int | None, float | None]:
     """Mission, UAV count override and duration for one case name and seed."""
+    if case == "off_centre":
+        return parse_mission(off_centre()), None, 300.0
     if case.startswith("random:"):
         n = int(case.split(":", 1)[1])
         return parse_mission(random_layout(n, seed)), None, 120.0 + 6.0 * n

@@ -230,7 +230,7 @@ async def _serve(swarm: MockSwarm, watch_parent: int | None = None) -> None:
             f"{swarm.base_port + n - 1}, time scale {swarm.time_scale:g}, "
             f"autopilot {'/'.join(sorted({fw.name for fw in swarm.firmwares}))}"
             + (f", GCS link -> {swarm.gcs_host}:{swarm.gcs_port}" if swarm.gcs_port is not None else "")
-            + (f" ({swarm.gcs_fallbacks} GCS port(s) taken: free ones used)" if swarm.gcs_fallbacks else ""),
+            + (f" ({swarm.gcs.fallbacks} GCS port(s) taken: free ones used)" if swarm.gcs and swarm.gcs.fallbacks else ""),
             flush=True,
         )
         await stop.wait()

@@ -4,10 +4,8 @@ Why one swarm-wide tick instead of a task per vehicle: 200 vehicles × ~20 strea
 asyncio timers cost more in scheduling than in work. One loop steps the vectorised physics at
 a fixed simulated rate, then asks each vehicle for what is due (a single comparison when
 nothing is). Sockets follow PX4 SITL: vehicle i binds ``local_port_base + i`` and sends to
-``remote_host:base_port + i`` (the offboard link, where faults are injected). With
-``gcs_port`` set, each vehicle also has a ground-station link as PX4 SITL does: it binds
-``gcs_local_port_base + i`` (0: any free port) and sends its GCS stream set to
-``gcs_host:gcs_port``, so one QGroundControl or MAVProxy there sees the whole swarm.
+``remote_host:base_port + i`` (the offboard link, where faults are injected); with
+``gcs_port`` set, also a ground-station link (:mod:`mock_autopilot.gcs`).
 
 Partner address, as PX4's mavlink_receiver does it for a link whose configured partner is
 localhost: the first datagram received fixes the partner to its sender, once
@@ -17,12 +15,10 @@ clients take turns in a test). The GCS link always answers whoever spoke last.
 from __future__ import annotations
 
 import asyncio
-import errno
 import math
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -36,58 +32,24 @@ from mock_autopilot.firmware import firmwares_for
 from mock_autopilot.frames import DEFAULT_ORIGIN, Frames
 from mock_autopilot.physics import SwarmPhysics
 from mock_autopilot.response import responses_for
+from mock_autopilot.snapshot import VehicleState
 from mock_autopilot.spawn import from_mission, line_spawn
-from mock_autopilot.wire import Signing, Wire
+from mock_autopilot.gcs import GCS_LEAN, GCS_NORMAL, GcsLinks
+from mock_autopilot.wire import Wire, as_signing
 
-__all__ = ["MockSwarm", "VehicleState", "as_signing", "line_spawn"]
+__all__ = ["MockSwarm", "VehicleState", "line_spawn"]
 
 Address = tuple[str, int]
 OFFBOARD, GCS = 0, 1  # link indices of a vehicle
 
 
-def as_signing(value: object) -> Signing:
-    """Signing from a hex key, raw key bytes, ``None``, or any object with ``key`` (and ``link_id``)."""
-    if value is None:
-        return Signing()
-    if isinstance(value, Signing):
-        return value
-    if isinstance(value, str):
-        return Signing.from_hex(value)
-    if isinstance(value, (bytes, bytearray)):
-        return Signing(key=bytes(value))
-    key = getattr(value, "key", None)
-    if key is not None and not isinstance(key, (bytes, bytearray)):
-        raise ValueError("signing key must be bytes")
-    return Signing(key=bytes(key) if key is not None else None, link_id=int(getattr(value, "link_id", 0)))
-
-
-@dataclass(frozen=True)
-class VehicleState:
-    """A snapshot for assertions; positions in the mission frame (NED metres about origin)."""
-
-    sysid: int
-    position: tuple[float, float, float]
-    local_position: tuple[float, float, float]
-    velocity: tuple[float, float, float]
-    mode: int
-    mode_name: str
-    armed: bool
-    landed: bool
-    alive: bool
-    sim_time: float
-
-
 class _Endpoint(asyncio.DatagramProtocol):
-    def __init__(self, swarm: "MockSwarm", i: int, link: int = OFFBOARD) -> None:
+    def __init__(self, swarm: "MockSwarm", i: int) -> None:
         self.swarm = swarm
         self.i = i
-        self.link = link
 
     def datagram_received(self, data: bytes, addr: Address) -> None:  # type: ignore[override]
-        if self.link == OFFBOARD:
-            self.swarm._inbound(self.i, data, addr)
-        else:
-            self.swarm._gcs_inbound(self.i, data, addr)
+        self.swarm._inbound(self.i, data, addr)
 
     def error_received(self, exc: Exception) -> None:
         # ICMP port unreachable while nobody listens yet: normal for UDP telemetry.
@@ -140,11 +102,6 @@ class MockSwarm:
         for port in (base_port, base_port + count - 1, local_port_base, local_port_base + count - 1):
             if not 1 <= port <= 65535:
                 raise ValueError(f"port {port} out of range for {count} vehicles")
-        if gcs_port is not None:
-            if not 1 <= gcs_port <= 65535:
-                raise ValueError(f"GCS port {gcs_port} out of range")
-            if gcs_local_port_base and not (1 <= gcs_local_port_base and gcs_local_port_base + count - 1 <= 65535):
-                raise ValueError(f"GCS local port base {gcs_local_port_base} leaves no room for {count} vehicles")
         if mission is not None:
             # Convenience for dgf-mav users: its spawn points (exactly where `sim` places them).
             mission_spawn, mission_origin, _n = from_mission(mission, count)
@@ -165,7 +122,6 @@ class MockSwarm:
         self.signing = as_signing(signing)
         self.gcs_port = gcs_port
         self.gcs_host = gcs_host
-        self.gcs_local_port_base = gcs_local_port_base
         self.profile = streams.PROFILES[profile] if isinstance(profile, str) else profile
         self.firmwares = firmwares_for(autopilot, count)  # PX4 unless asked; may be mixed
         self.boot = boot
@@ -193,19 +149,15 @@ class MockSwarm:
             for i, fw in enumerate(self.firmwares)
         ]
         self.codecs = [self._codec(i) for i in range(count)]
-        self.gcs_codecs = [self._codec(i) for i in range(count)] if gcs_port is not None else []
+        self.gcs: GcsLinks | None = None if gcs_port is None else GcsLinks(
+            count=count, bind_host=host, host=gcs_host, port=gcs_port, local_port_base=gcs_local_port_base,
+            codec=self._codec, on_datagram=self._gcs_inbound)
         self.alive = [True] * count
         self.partners: list[Address] = [(remote_host, base_port + i) for i in range(count)]
-        self.gcs_partners: list[Address] = [(gcs_host, gcs_port or 0)] * count
-        self.gcs_fallbacks = 0  # GCS links that found their PX4-style port taken and bound a free one
-        self.gcs_tx = [0] * count
-        self.gcs_rx = [0] * count
         self._latched = [False] * count
         self.counters: Counter[str] = Counter()
-        self.tx = [0] * count
-        self.rx = [0] * count
+        self.tx, self.rx = [0] * count, [0] * count
         self._transports: list[asyncio.DatagramTransport] = []
-        self._gcs_transports: list[asyncio.DatagramTransport] = []
         self._task: asyncio.Task | None = None
         self._wall0 = 0.0
         self._sim0 = 0.0
@@ -217,9 +169,7 @@ class MockSwarm:
     @staticmethod
     def _gcs_profile(fw: object, profile: str | dict[int, float]) -> dict[int, float]:
         own = getattr(fw, "gcs_streams", None)
-        if own is not None:
-            return own
-        return streams.GCS_LEAN if profile == "lean" else streams.GCS_NORMAL
+        return own if own is not None else GCS_LEAN if profile == "lean" else GCS_NORMAL
 
     # ---------------------------------------------------------------- lifecycle
 
@@ -236,30 +186,16 @@ class MockSwarm:
             raise BindError(
                 f"cannot bind UDP {self.host}:{self.local_port_base + len(self._transports)}: {err.strerror or err}"
             ) from None
-        if self.gcs_port is not None:
-            for i in range(self.count):
-                port = self.gcs_local_port_base + i if self.gcs_local_port_base else 0
-                try:
-                    transport = await self._bind_gcs(i, port)
-                except OSError as err:
-                    if err.errno != errno.EADDRINUSE or port == 0:
-                        self._close()
-                        raise BindError(f"cannot bind the GCS link on UDP {self.host}:{port}: "
-                                        f"{err.strerror or err}") from None
-                    # A PX4 SITL (or another mock) holds it: a ground station does not care
-                    # which port the datagrams come from, so take any free one.
-                    self.gcs_fallbacks += 1
-                    transport = await self._bind_gcs(i, 0)
-                self._gcs_transports.append(transport)
+        if self.gcs is not None:
+            try:
+                await self.gcs.open()
+            except BindError:
+                self._close()
+                raise
         self._wall0 = time.monotonic()
         self._sim0 = self.physics.time
         self._task = asyncio.create_task(self._run(), name="mock-swarm-tick")
         return self
-
-    async def _bind_gcs(self, i: int, port: int) -> asyncio.DatagramTransport:
-        loop = asyncio.get_running_loop()
-        transport, _ = await loop.create_datagram_endpoint(lambda: _Endpoint(self, i, GCS), local_addr=(self.host, port))
-        return transport  # type: ignore[return-value]
 
     async def stop(self) -> None:
         if self._task is not None:
@@ -272,20 +208,17 @@ class MockSwarm:
         self._close()
 
     def _close(self) -> None:
-        for transport in self._transports + self._gcs_transports:
+        for transport in self._transports:
             transport.close()
         self._transports = []
-        self._gcs_transports = []
+        if self.gcs is not None:
+            self.gcs.close()
 
     async def __aenter__(self) -> "MockSwarm":
         return await self.start()
 
     async def __aexit__(self, *exc: object) -> None:
         await self.stop()
-
-    async def run_until(self, stop: asyncio.Event) -> None:
-        """Serve until ``stop`` is set (the CLI's SIGINT/SIGTERM handler sets it)."""
-        await stop.wait()
 
     # ---------------------------------------------------------------- clock and tick
 
@@ -327,8 +260,8 @@ class MockSwarm:
                 links = vehicle.poll(now)
                 if links[OFFBOARD]:
                     self._send(i, links[OFFBOARD])
-                if len(links) > GCS and links[GCS]:
-                    self._gcs_send(i, links[GCS])
+                if len(links) > GCS and links[GCS] and self.gcs is not None:
+                    self.gcs.send(i, links[GCS])
             if vehicle.reboot_requested:
                 self.reboot(i)
 
@@ -337,7 +270,6 @@ class MockSwarm:
         noise = self.frames.noise
         noise += self._rng.normal(0.0, self.gps_noise * math.sqrt(self.dt), noise.shape) - noise * self.dt * 0.2
         noise[:, 2] *= 0.5
-
     # ---------------------------------------------------------------- bytes in and out
 
     def _send(self, i: int, msgs: list[mavlink.MAVLink_message]) -> None:
@@ -360,30 +292,17 @@ class MockSwarm:
                 else:
                     loop.call_later(delay, self._sendto_later, i, transport, data, addr)
 
-    def _gcs_send(self, i: int, msgs: list[mavlink.MAVLink_message]) -> None:
-        """The GCS link: no fault injection (it is the observer's view, not the link under test)."""
-        if not self._gcs_transports:
-            return
-        transport = self._gcs_transports[i]
-        addr = self.gcs_partners[i]
-        codec = self.gcs_codecs[i]
-        for msg in msgs:
-            transport.sendto(codec.encode(msg), addr)
-            self.gcs_tx[i] += 1
-
     def _gcs_inbound(self, i: int, data: bytes, addr: Address) -> None:
-        if not self.alive[i]:
+        if not self.alive[i] or self.gcs is None:
             self.counters["rx_while_dead"] += 1
             return
-        self.gcs_rx[i] += 1
-        self.gcs_partners[i] = (addr[0], addr[1])
         vehicle = self.vehicles[i]
         now = self.physics.time
         replies: list[mavlink.MAVLink_message] = []
-        for msg in self.gcs_codecs[i].decode(data):
+        for msg in self.gcs.decode(i, data, addr):
             replies.extend(vehicle.handle(msg, now, link=GCS))
         if replies:
-            self._gcs_send(i, replies)
+            self.gcs.send(i, replies)
         if vehicle.reboot_requested:
             self.reboot(i)
 
@@ -433,9 +352,8 @@ class MockSwarm:
         self.vehicles[i].power_on(self.physics.time)
         self.codecs[i] = self._codec(i)
         self.partners[i] = (self.remote_host, self.base_port + i)
-        if self.gcs_codecs:
-            self.gcs_codecs[i] = self._codec(i)
-            self.gcs_partners[i] = (self.gcs_host, self.gcs_port or 0)
+        if self.gcs is not None:
+            self.gcs.reset(i)
         self._latched[i] = False
         self.alive[i] = True
 
@@ -468,10 +386,8 @@ class MockSwarm:
         out.update(self.vehicles[i].counters)
         out["tx_datagrams"] = self.tx[i]
         out["rx_datagrams"] = self.rx[i]
-        if self.gcs_codecs:
-            out["gcs_tx_datagrams"] = self.gcs_tx[i]
-            out["gcs_rx_datagrams"] = self.gcs_rx[i]
-            out.update({f"gcs_{k}": v for k, v in self.gcs_codecs[i].stats.as_dict().items()})
+        if self.gcs is not None:
+            out.update(self.gcs.stats(i))
         return out
 
     async def wait_for(self, condition: Callable[[], bool], *, timeout: float, what: str = "condition") -> None:

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
 
-__all__ = ["MAVLINK_EPOCH", "Signing", "Wire", "WireStats", "parse_key"]
+__all__ = ["MAVLINK_EPOCH", "Signing", "Wire", "WireStats", "as_signing", "parse_key"]
 
 MAVLINK_EPOCH = 1420070400  # 2015-01-01 UTC: MAVLink signing timestamps count from here
 
@@ -58,6 +58,22 @@ class Signing:
 
     def __repr__(self) -> str:  # never print the key
         return f"Signing(enabled={self.enabled})"
+
+
+def as_signing(value: object) -> Signing:
+    """Signing from a hex key, raw key bytes, ``None``, or any object with ``key`` (and ``link_id``)."""
+    if value is None:
+        return Signing()
+    if isinstance(value, Signing):
+        return value
+    if isinstance(value, str):
+        return Signing.from_hex(value)
+    if isinstance(value, (bytes, bytearray)):
+        return Signing(key=bytes(value))
+    key = getattr(value, "key", None)
+    if key is not None and not isinstance(key, (bytes, bytearray)):
+        raise ValueError("signing key must be bytes")
+    return Signing(key=bytes(key) if key is not None else None, link_id=int(getattr(value, "link_id", 0)))
 
 
 @dataclass

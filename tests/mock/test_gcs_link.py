@@ -66,7 +66,7 @@ async def test_gcs_link_streams_its_own_set_and_set_message_interval_stays_on_it
                          gcs_port=gcs_port, gcs_local_port_base=0) as swarm:
         offboard = await client_factory(base, vehicle_port=local)
         await offboard.wait("HEARTBEAT")
-        gcs_addr = swarm._gcs_transports[0].get_extra_info("sockname")
+        gcs_addr = swarm.gcs.transports[0].get_extra_info("sockname")
         gcs = await client_factory(gcs_port, vehicle_port=gcs_addr[1])
         await gcs.wait("HEARTBEAT")
         await asyncio.sleep(1.0)

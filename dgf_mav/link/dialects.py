@@ -27,10 +27,9 @@ acceleration keeps pushing past the clamp; one setpoint ``v = 1, a = 1`` then si
 4.0 m/s after 3.5 s. Velocity alone loses the acceleration instead: the same ``v`` without
 ``a`` reached 0.86 m/s in 7.7 s (ArduCopter follows a velocity step with 63 % at 0.93 s,
 90 % at 1.5 s, so ``u*dt`` ahead of the measured velocity yields ~u*dt/0.9 s). So ArduPilot
-gets velocity only, led by the acceleration over its response time,
-``v + a*velocity_lead_s``, and clamped to the speed limit: 0 -> 4.4 m/s in 2.2 s (2 m/s^2 as
-asked), peak 5.08 m/s at a 5 m/s limit, and a stalled stream leaves a velocity, not an
-acceleration, being integrated.
+gets velocity only, led by the acceleration, ``v + a*velocity_lead_s``, clamped to the speed
+limit (with a 0.9 s lead: 0 -> 4.4 m/s in 2.2 s, the 2 m/s^2 asked, peak 5.08 m/s at a 5 m/s
+limit), and a stalled stream leaves a velocity, not an acceleration, being integrated.
 """
 from __future__ import annotations
 
@@ -173,11 +172,14 @@ class ArduPilotDialect(Dialect):
     needs_takeoff_command: bool = True
     setpoints_before_offboard: bool = False
     retry_offboard: bool = True
-    # Velocity only, the acceleration folded in over ArduCopter's velocity response time
-    # (63 % of a step at 0.93 s on 4.7 SITL with the default PSC/WPNAV parameters): see the
-    # module docstring for why not velocity + acceleration.
+    # Velocity only, the acceleration folded in as a lead: see the module docstring for why not
+    # velocity + acceleration. ArduCopter's velocity response (63 % of a step at 0.93 s on 4.7
+    # SITL, default PSC/WPNAV parameters) alone would want ~0.9 s, but the flight's guidance
+    # already asks a slow vehicle for more (the identified-response inverse, bounded), and the
+    # two together over-lead: N=8 two_holes on real ArduCopter, 0.9 s: 1 collision (1.68 m),
+    # 0.5 s: 0 collisions, minimum pair 2.66 m, top speed 2.97 m/s.
     type_mask: int = TYPE_MASK_VEL
-    velocity_lead_s: float = 0.9
+    velocity_lead_s: float = 0.5
 
     def set_mode_params(self, mode: Mode) -> tuple[float, float, float]:
         return float(MODE_FLAG_CUSTOM), float(self.modes[mode]), 0.0

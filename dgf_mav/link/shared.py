@@ -19,6 +19,7 @@ from __future__ import annotations
 from collections import Counter
 
 from dgf_mav.link.codec import PROTOCOL_V1, PROTOCOL_V2, split_frames
+from dgf_mav.link.dialects import SUPPORTED_AUTOPILOTS
 from dgf_mav.link.transport import Channel, OnDatagram, Transport
 from dgf_mav.link.urls import Endpoint
 
@@ -28,9 +29,9 @@ _HEARTBEAT = 0
 # MAV_TYPE values that are not vehicles (GCS, onboard controller, gimbal, ADS-B, camera) and
 # MAV_AUTOPILOT_INVALID: such heartbeats never claim a vehicle slot.
 _NOT_VEHICLES = {6, 18, 26, 27, 30}
-# Autopilots the flight can fly (MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_PX4): any other
-# heartbeat must not take a vehicle's slot, or the slot would wait for ever on a stranger.
-_FLOWN_AUTOPILOTS = {3, 12}
+# Only autopilots the flight can fly take a vehicle's slot: the session refuses any other
+# (dialects.SUPPORTED_AUTOPILOTS), and a slot taken by one would wait for ever.
+_FLOWN_AUTOPILOTS = frozenset(SUPPORTED_AUTOPILOTS)
 
 
 def frame_source(frame: bytes) -> tuple[int, int]:

@@ -9,8 +9,10 @@ differs is a handful of rules, each a method here. Measured behaviour is in PX4-
 - HEARTBEAT autopilot 3 (ARDUPILOTMEGA); custom_mode is the flat Copter mode number.
 - Silent but for HEARTBEAT and TIMESYNC until a ground station asks for streams
   (SET_MESSAGE_INTERVAL per message, or REQUEST_DATA_STREAM per group).
-- GUIDED, LOITER, BRAKE and RTL need a position estimate; until then DO_SET_MODE answers
-  MAV_RESULT_FAILED (``Copter::set_mode`` returns false). Arming needs it too.
+- GUIDED, LOITER, BRAKE and RTL need a position estimate, but ``Copter::set_mode`` skips
+  its checks while disarmed: GUIDED is accepted from boot and *arming* in it is refused
+  ("Arm: Need Position Estimate") until the estimate is there. Armed, a switch into one of
+  them without position answers MAV_RESULT_FAILED.
 - MAV_CMD_NAV_TAKEOFF (param7: metres above home) only in GUIDED, armed, on the ground;
   velocity setpoints alone never lift it (``auto_armed`` is set only by the takeoff).
 - SET_POSITION_TARGET_LOCAL_NED is obeyed only in GUIDED, read the ArduCopter way
@@ -36,6 +38,7 @@ from mock_autopilot.physics import AXIS_HOLD, AXIS_POSITION, AXIS_VELOCITY
 
 M = mavlink
 FAILED = M.MAV_RESULT_FAILED
+PREARM_REPORT_S = 30.0  # ArduCopter reports a failing pre-arm check this often while disarmed
 
 
 class CopterMode(IntEnum):
@@ -105,6 +108,7 @@ class ArduCopter(Vehicle):
         self.auto_armed = False  # set by NAV_TAKEOFF; without it setpoints do not lift off
         self.takeoff_z = 0.0
         self.readiness = ardupilot_streams.Readiness(self.boot.ready)
+        self.next_prearm_report = now + PREARM_REPORT_S
 
     def apply_params(self) -> None:
         p, i, ph = self.params, self.i, self.physics
@@ -148,6 +152,11 @@ class ArduCopter(Vehicle):
         if self.listening(now):
             for text in self.readiness.texts(now - self.boot_time, float(self.home_lla[2])):
                 self._statustext(M.MAV_SEVERITY_INFO, text)
+            if not armed and now >= self.next_prearm_report:  # ArduCopter repeats it every 30 s
+                self.next_prearm_report = now + PREARM_REPORT_S
+                refusal = self.arm_refusal(now)
+                if refusal is not None and now - self.boot_time >= PREARM_REPORT_S:
+                    self._statustext(M.MAV_SEVERITY_CRITICAL, f"PreArm: {refusal}")
         if not landed:
             self.took_off = True
             self.landed_since = None
@@ -231,13 +240,17 @@ class ArduCopter(Vehicle):
         if mode not in SUPPORTED:
             self._statustext(M.MAV_SEVERITY_WARNING, f"Mode change to {mode} failed: unsupported")
             return FAILED
-        if mode in NEEDS_POSITION and not self.ready(now):
+        if mode in NEEDS_POSITION and self.armed and not self.ready(now):  # disarmed: no checks
             self.counters["mode_refused_no_position"] += 1
             self._statustext(M.MAV_SEVERITY_WARNING, f"Mode change to {CopterMode(mode).name} failed: requires position")
             return FAILED
         if mode != self.mode:  # Copter::set_mode: re-selecting the current mode re-initialises nothing
             self._enter(mode, now)
         return ACCEPTED
+
+    def arm_refusal(self, now: float) -> str | None:
+        """Why arming would fail now (None: it would arm): the boot and, in GUIDED etc., position."""
+        return self.readiness.arm_refusal(now - self.boot_time, self.mode in NEEDS_POSITION)
 
     def _arm(self, now: float) -> None:
         ph, i = self.physics, self.i
@@ -269,11 +282,9 @@ class ArduCopter(Vehicle):
             if self.armed:
                 return ACCEPTED, []
             if not force:
-                refusal = self.readiness.arm_refusal(now - self.boot_time)
-                if refusal is None and self.mode in NEEDS_POSITION and not self.ready(now):
-                    refusal = "Arm: Need Position Estimate"
+                refusal = self.arm_refusal(now)
                 if refusal is not None:
-                    self._statustext(M.MAV_SEVERITY_CRITICAL, refusal)
+                    self._statustext(M.MAV_SEVERITY_CRITICAL, f"Arm: {refusal}")
                     return FAILED, []
                 if self.mode not in ARMABLE:
                     self._statustext(M.MAV_SEVERITY_CRITICAL, "Arm: Mode not armable")

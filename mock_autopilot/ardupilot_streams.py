@@ -5,10 +5,13 @@ Measured on ArduCopter SITL (V4.7.0-dev, cold start, simulated seconds since boo
 0x400, then 0, then 0xa7 from 6.4 s); "GPS 1: detected u-blox" 9.8 s (SYS_STATUS gains the
 GPS sensor bit; GPS_RAW_INT fix 1 with 3 satellites, fix 6 with 10 from 10.4 s); "EKF3 IMU0
 origin set" and "Field Elevation Set" 20 s (GPS_GLOBAL_ORIGIN and HOME_POSITION appear);
-SYS_STATUS AHRS bit 22.9 s, pre-arm-check health bit 23.9 s (arming in STABILIZE accepted
-from 24.2 s; before that arming answers "Arm: System not initialised", then "Arm: Gyros /
-Accels inconsistent" while the simulated IMUs warm up); "EKF3 IMU0 is using GPS" 41.3 s with
-EKF flags 0x33f: the position estimate GUIDED needs. HEARTBEAT system_status BOOT, then
+SYS_STATUS AHRS bit 22.9 s; "EKF3 IMU0 is using GPS" 41.3 s with EKF flags 0x33f, the
+position estimate. GUIDED is *accepted while disarmed* from boot (Copter::set_mode skips
+its checks when disarmed); it is arming in GUIDED that waits for the position estimate
+(accepted at 42.3 s; before: "Arm: System not initialised", "Arm: AHRS: waiting for home",
+"Arm: Gyros inconsistent", "Arm: Need Position Estimate", and every 30 s "PreArm: Need
+Position Estimate"). The pre-arm-check bit follows the current mode: 23.9 s in STABILIZE
+(arming accepted at 24.2 s), 41.6 s in GUIDED. HEARTBEAT system_status BOOT, then
 STANDBY, ACTIVE once flying. The mock keeps the order and the proportions, scaled to its own
 ``BootTiming.ready``.
 
@@ -77,13 +80,22 @@ class Readiness:
                 out += [text.format(alt=field_alt) for text in texts]
         return out
 
-    def arm_refusal(self, since_boot: float) -> str | None:
-        """What ArduCopter said to an arming attempt at this point of its boot (None: it may arm)."""
+    def arm_refusal(self, since_boot: float, needs_position: bool) -> str | None:
+        """ArduCopter's answer to an arming attempt at this point of its boot (None: it arms).
+
+        As measured in GUIDED: "System not initialised", "AHRS: waiting for home" until the
+        EKF origin, the simulated IMUs' "Gyros inconsistent" a little longer, then "Need
+        Position Estimate" until it uses GPS. Modes without position arm after the pre-arm bit.
+        """
         steps = self.at(since_boot)
         if "init" not in steps:
-            return "Arm: System not initialised"
+            return "System not initialised"
+        if "origin" not in steps:
+            return "AHRS: waiting for home"
+        if needs_position and "gps" not in steps:
+            return "Need Position Estimate" if "ahrs" in steps else "Gyros inconsistent"
         if "prearm" not in steps:
-            return "Arm: Gyros inconsistent"  # the IMUs still warming up, as on SITL
+            return "Gyros inconsistent"
         return None
 
 
@@ -92,12 +104,14 @@ def _steps(v: "Vehicle", now: float) -> set[str]:
 
 
 def sys_status(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
+    """The pre-arm-check bit follows the arming checks of the current mode (GUIDED: position)."""
     steps = _steps(v, now)
     present = PRESENT_GPS if "gps_detected" in steps else PRESENT_BOOT
     if v.armed:
         enabled, health = ENABLED_ARMED, HEALTH_ARMED
     elif "ahrs" in steps:
-        enabled, health = ENABLED_AHRS, HEALTH_PREARM if "prearm" in steps else HEALTH_AHRS
+        can_arm = v.arm_refusal(now) is None  # type: ignore[attr-defined]
+        enabled, health = ENABLED_AHRS, HEALTH_PREARM if can_arm else HEALTH_AHRS
     elif "gps_detected" in steps:
         enabled, health = ENABLED_GPS, HEALTH_GPS
     else:

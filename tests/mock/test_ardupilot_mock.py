@@ -63,12 +63,14 @@ async def test_guided_refused_until_ready_then_takeoff_velocity_and_guid_timeout
     v = swarm.vehicles[0]
     try:
         await c.wait("HEARTBEAT")
+        # As real ArduCopter: disarmed, any mode is accepted; arming in GUIDED waits for position.
         ack = await c.command(M.MAV_CMD_DO_SET_MODE, 1, GUIDED)
-        assert ack.result == M.MAV_RESULT_FAILED, "GUIDED needs a position estimate"
+        assert ack.result == M.MAV_RESULT_ACCEPTED
+        await c.wait("HEARTBEAT", lambda m: m.custom_mode == GUIDED)
         ack = await c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         assert ack.result == M.MAV_RESULT_FAILED and not v.armed
-        await _guided_when_ready(c)
-        await c.wait("HEARTBEAT", lambda m: m.custom_mode == GUIDED)
+        await c.wait("STATUSTEXT", lambda m: m.text.startswith("Arm: "))
+        await swarm.wait_for(lambda: v.ready(swarm.sim_time), timeout=10, what="position estimate")
         # On the ground, disarmed: takeoff is refused and setpoints move nothing.
         assert (await c.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, 0, 0, 5.0)).result == M.MAV_RESULT_FAILED
         assert (await c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)).result == M.MAV_RESULT_ACCEPTED
@@ -104,6 +106,7 @@ async def test_disarms_itself_when_armed_on_the_ground_without_takeoff(ports, cl
     try:
         await c.wait("HEARTBEAT")
         await _guided_when_ready(c)
+        await swarm.wait_for(lambda: v.ready(swarm.sim_time), timeout=10, what="position estimate")
         assert (await c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)).result == M.MAV_RESULT_ACCEPTED
         await swarm.wait_for(lambda: not v.armed, timeout=30, what="DISARM_DELAY")
         assert v.counters["disarm_auto_disarm"] == 1

@@ -2,7 +2,7 @@
 
 The order and the signals are those of real ArduCopter SITL (cold start): EKF origin set,
 then the pre-arm-check health bit, then "EKF3 IMU0 is using GPS" with EKF_STATUS_REPORT
-gaining the horizontal-position flags; only then GUIDED is accepted. Decoded here with
+gaining the horizontal-position flags; GUIDED itself is accepted while disarmed; arming in it waits for position. Decoded here with
 pymavlink's ardupilotmega dialect (SIMSTATE, AHRS2 and EKF_STATUS_REPORT are not in common).
 """
 from __future__ import annotations
@@ -70,22 +70,27 @@ def _first(client: _Client, cond) -> int:
     return next(k for k, (_t, m) in enumerate(client.log) if cond(m))
 
 
-async def test_readiness_signals_come_in_arducopters_order_and_guided_only_after_gps(ports):
+async def test_readiness_signals_come_in_arducopters_order_and_arming_in_guided_only_after_gps(ports):
     swarm, c, transport = await _start(ports, boot=BootTiming(telemetry=0.05, heartbeat=0.1, ready=6.0))
     try:
         for msgid in (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_GPS_RAW_INT, M.MAVLINK_MSG_ID_EKF_STATUS_REPORT):
             c.interval(msgid, 4)
+        c.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, GUIDED, 0, 0, 0, 0, 0))
+        ack = await c.wait("DO_SET_MODE ack", lambda m: m.get_type() == "COMMAND_ACK" and m.command == 176)
+        assert ack.result == M.MAV_RESULT_ACCEPTED, "disarmed, ArduCopter takes GUIDED without position"
         refused = 0
-        while True:  # a ground station retrying GUIDED while it waits
+        while True:  # a ground station retrying the arming while the estimator converges
             n = len(c.by_type["COMMAND_ACK"])
-            c.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, GUIDED, 0, 0, 0, 0, 0))
-            ack = await c.wait("DO_SET_MODE ack", lambda m: m.get_type() == "COMMAND_ACK" and m.command == 176
+            c.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0))
+            ack = await c.wait("ARM ack", lambda m: m.get_type() == "COMMAND_ACK" and m.command == 400
                                and c.by_type["COMMAND_ACK"].index(m) >= n)
             if ack.result == M.MAV_RESULT_ACCEPTED:
                 break
             refused += 1
             await asyncio.sleep(0.25)
         assert refused >= 3
+        refusals = {m.text for m in c.by_type["STATUSTEXT"] if m.text.startswith("Arm: ")}
+        assert "Arm: Need Position Estimate" in refusals and "Arm: AHRS: waiting for home" in refusals
         guided_at = len(c.log)
         texts = [m.text for _t, m in c.log if m.get_type() == "STATUSTEXT"]
         assert texts.index("EKF3 IMU0 origin set") < texts.index("EKF3 IMU0 is using GPS")
@@ -94,7 +99,7 @@ async def test_readiness_signals_come_in_arducopters_order_and_guided_only_after
         prearm = _first(c, lambda m: m.get_type() == "SYS_STATUS" and m.onboard_control_sensors_health & PREARM)
         using_gps = _first(c, lambda m: m.get_type() == "STATUSTEXT" and m.text == "EKF3 IMU0 is using GPS")
         ekf_pos = _first(c, lambda m: m.get_type() == "EKF_STATUS_REPORT" and m.flags & EKF_POS == EKF_POS)
-        assert origin < prearm < using_gps <= guided_at and ekf_pos <= guided_at
+        assert origin < using_gps <= prearm <= guided_at and ekf_pos <= guided_at  # in GUIDED: needs position
         flags = [m.flags for m in c.by_type["EKF_STATUS_REPORT"]]
         changes = [f for k, f in enumerate(flags) if k == 0 or f != flags[k - 1]]
         assert changes == [0x400, 0x0, 0xA7, 0x33F], [hex(f) for f in changes]  # as real SITL, in order
@@ -102,7 +107,7 @@ async def test_readiness_signals_come_in_arducopters_order_and_guided_only_after
         assert fixes[0] == (M.GPS_FIX_TYPE_NO_GPS, 0) and fixes[-1] == (M.GPS_FIX_TYPE_RTK_FIXED, 10)
         assert all(a[0] <= b[0] for a, b in zip(fixes, fixes[1:])), "the fix only improves while it boots"
         states = [m.system_status for m in c.by_type["HEARTBEAT"]]
-        assert states[0] == M.MAV_STATE_BOOT and states[-1] == M.MAV_STATE_STANDBY
+        assert states[0] == M.MAV_STATE_BOOT and M.MAV_STATE_STANDBY in states
     finally:
         transport.close()
         await swarm.stop()

@@ -91,6 +91,7 @@ async def fly(tmp_path: Path, *, n: int = 3, setup: Callable[[Flight, Recorder],
             error = err
         ended = time.monotonic()
         flight.gcs_modes = await gcs.modes_after(flight, timeout=15.0)
+        flight.held_at = gcs.held_at
     gcs.close()
     took = ended - flight.fault_at if flight.fault_at is not None else float("nan")
     return flight, rec, error, result, took
@@ -109,6 +110,7 @@ class GcsWatch:
         self.mav.robust_parsing = True
         self.modes: dict[int, Mode] = {}
         self.dialect = px4()
+        self.held_at: float | None = None  # monotonic time every armed vehicle first said Hold
 
     def _drain(self) -> None:
         while True:
@@ -128,6 +130,7 @@ class GcsWatch:
         while time.monotonic() < deadline:
             self._drain()
             if armed and all(self.modes.get(k) == Mode.HOLD for k in armed):
+                self.held_at = time.monotonic()
                 break
             await asyncio.sleep(0.05)
         return {k: self.modes.get(k) for k in armed}

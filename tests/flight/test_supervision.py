@@ -27,9 +27,12 @@ from .harness import MISSION, fly, metrics, read_events, until
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]
 
 
-def report(name: str, took: float, error: BaseException | None, result: dict | None) -> None:
+def report(name: str, took: float, error: BaseException | None, result: dict | None,
+           flight: Flight | None = None) -> None:
     code = error.exit_code if hasattr(error, "exit_code") else (0 if result and result.get("success") else 1)
-    print(f"\nFAULT {name}: exit {code}, {took:.2f} s from fault to the end of run(): {error or 'returned'}")
+    held = (f", {flight.held_at - flight.fault_at:.2f} s to every vehicle saying Hold on the GCS link"
+            if flight is not None and getattr(flight, "held_at", None) and flight.fault_at else "")
+    print(f"\nFAULT {name}: exit {code}, {took:.2f} s from fault to the end of run(){held}: {error or 'returned'}")
 
 
 def assert_internal(flight: Flight, error: BaseException | None, task: str) -> dict:
@@ -77,7 +80,7 @@ async def test_controller_raising_mid_flight_stops_safely_with_exit_4(tmp_path) 
     ctrl = RaisingController(load_mission(MISSION), 3)
     flight, rec, error, result, took = await fly(
         tmp_path, controller=ctrl, setup=lambda f, r: setattr(ctrl, "flight", f))
-    report("controller raises", took, error, result)
+    report("controller raises", took, error, result, flight)
     m = assert_internal(flight, error, "control-loop")
     assert "ZeroDivisionError" in m["error"]
     assert_held(flight)
@@ -98,7 +101,7 @@ async def test_periodic_task_raising_or_hanging_stops_the_flight(tmp_path, task,
         setattr(f.fleet, "heartbeats" if task == "gcs-heartbeat" else "timesync", injected)
 
     flight, rec, error, result, took = await fly(tmp_path, setup=setup)
-    report(f"{task} {fault}", took, error, result)
+    report(f"{task} {fault}", took, error, result, flight)
     m = assert_internal(flight, error, task)
     assert ("TaskHung" if fault == "hang" else "OSError") in m["error"]
 
@@ -127,7 +130,7 @@ async def test_status_line_raising_stops_the_flight(tmp_path) -> None:
         f.status = f.events.status = status
         status.flight = f
     flight, rec, error, result, took = await fly(tmp_path, setup=setup)
-    report("status line raises", took, error, result)
+    report("status line raises", took, error, result, flight)
     assert_internal(flight, error, "control-loop")
     assert_held(flight)
 
@@ -141,7 +144,7 @@ async def test_record_write_failing_stops_the_flight_and_metrics_still_written(t
         f.fault_at = time.monotonic()
         f.record.append = broken
     flight, rec, error, result, took = await fly(tmp_path, during=during)
-    report("record write fails", took, error, result)
+    report("record write fails", took, error, result, flight)
     assert_internal(flight, error, "control-loop")
     assert_held(flight)
 
@@ -175,7 +178,7 @@ async def test_attached_task_raising_stops_the_flight(tmp_path) -> None:
             raise RuntimeError("injected: MQTT command pump crashed")
         f.attach("mqtt-commands", pump())
     flight, rec, error, result, took = await fly(tmp_path, setup=setup)
-    report("mqtt pump raises", took, error, result)
+    report("mqtt pump raises", took, error, result, flight)
     assert_internal(flight, error, "mqtt-commands")
     assert_held(flight)
 
@@ -211,7 +214,7 @@ async def test_slow_handler_blocking_the_loop_is_a_stall_and_no_setpoint_follows
         await until(lambda: f.stall.stalled, 30, "the stall")
         sent_after.append(int(f.roster.streaming.any()))
     flight, rec, error, result, took = await fly(tmp_path, during=during)
-    report("observer blocks the loop 2 s", took, error, result)
+    report("observer blocks the loop 2 s", took, error, result, flight)
     assert error is None, error
     assert result["aborted"] == "stall" and result["success"] is False and result["loop"]["stalls"] == 1
     kinds = [e["kind"] for e in read_events(flight.out_dir)]

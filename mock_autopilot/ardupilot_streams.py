@@ -8,7 +8,8 @@ origin set" and "Field Elevation Set" 20 s (GPS_GLOBAL_ORIGIN and HOME_POSITION 
 SYS_STATUS AHRS bit 22.9 s; "EKF3 IMU0 is using GPS" 41.3 s with EKF flags 0x33f, the
 position estimate. GUIDED is *accepted while disarmed* from boot (Copter::set_mode skips
 its checks when disarmed); it is arming in GUIDED that waits for the position estimate
-(accepted at 42.3 s; before: "Arm: System not initialised", "Arm: AHRS: waiting for home",
+(accepted at 42.3 s; LOCAL_POSITION_NED only from 41.6 s, HOME_POSITION and
+GPS_GLOBAL_ORIGIN only from the origin at 20 s; before: "Arm: System not initialised", "Arm: AHRS: waiting for home",
 "Arm: Gyros inconsistent", "Arm: Need Position Estimate", and every 30 s "PreArm: Need
 Position Estimate"). The pre-arm-check bit follows the current mode: 23.9 s in STABILIZE
 (arming accepted at 24.2 s), 41.6 s in GUIDED. HEARTBEAT system_status BOOT, then
@@ -166,8 +167,19 @@ def heartbeat(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
     return M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, v.AUTOPILOT, v.base_mode(), v.mode, status, 3)
 
 
+def _after(step: str, build: streams.Builder) -> streams.Builder:
+    """``build`` once the boot has reached ``step``; before that the message is not sent at all."""
+    def gated(v: "Vehicle", now: float) -> mavlink.MAVLink_message | None:
+        return build(v, now) if step in _steps(v, now) else None
+    return gated
+
+
 BUILDERS: dict[int, streams.Builder] = {
     **streams.BUILDERS,
+    # Measured: no local position before the estimate, no home or origin before the EKF origin.
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: _after("gps", streams.local_position_ned),
+    M.MAVLINK_MSG_ID_HOME_POSITION: _after("origin", streams.home_position),
+    M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: _after("origin", streams.gps_global_origin),
     M.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
     M.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
     M.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,

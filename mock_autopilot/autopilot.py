@@ -212,7 +212,10 @@ class Vehicle(inbound.Inbound):
         for schedule in self.schedules:
             msgs = list(texts)
             if now >= schedule.next_due:
-                msgs.extend(builders[msgid](self, now) for msgid in schedule.pop_due(now))
+                for msgid in schedule.pop_due(now):
+                    msg = builders[msgid](self, now)
+                    if msg is not None:  # a builder returns None for what the autopilot cannot tell yet
+                        msgs.append(msg)
             out.append(msgs)
         return out
 

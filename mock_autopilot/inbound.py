@@ -177,7 +177,8 @@ class Inbound:
         builder = self.BUILDERS.get(_int(p[0]))
         if builder is None:
             return DENIED, []
-        return ACCEPTED, [builder(self, now)]
+        msg = builder(self, now)
+        return ACCEPTED, [] if msg is None else [msg]
 
     def _cmd_request_version(self, p: tuple, now: float) -> tuple[int, list]:
         return ACCEPTED, [streams.autopilot_version(self, now)]

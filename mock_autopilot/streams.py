@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import common as mavlink
 if TYPE_CHECKING:
     from mock_autopilot.autopilot import Vehicle
 
-Builder = Callable[["Vehicle", float], mavlink.MAVLink_message]
+Builder = Callable[["Vehicle", float], "mavlink.MAVLink_message | None"]  # None: nothing to tell yet
 
 # MAV_SYS_STATUS_SENSOR bits PX4 reports for a healthy SITL quad.
 _SENSORS = (

@@ -285,7 +285,7 @@ class Controller:
                 passers = np.flatnonzero(self.pass_hole == h)
                 if np.count_nonzero(self.stage[passers] == w) >= cfg.train:
                     continue
-                ok, gap = pipe.may_grant(h, cand, passers, q, p, s[:, w], bool(self.queue_open[h]), beyond)
+                ok, gap = pipe.may_grant(h, cand, passers, q, p, s[:, w], beyond)
                 if not ok:
                     continue
                 if not self.queue_open[h]:

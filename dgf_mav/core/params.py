@@ -46,8 +46,11 @@ class GameParams:
     gate_margin: float = 0.5  # pipelined: the hole gate stops others this far before the slab
     rebalance_margin: int = 3  # pipelined: re-balance a wall's queues differing by this many
     train: int = 2  # pipelined: at most this many passers of one hole still before its wall
+    assignment_tables: tuple[BimatrixGame, BimatrixGame] = (TABLE_2, TABLE_3)
+    passage_table: BimatrixGame = TABLE_4
 
     def lane_config(self, flocking: FlockingParams) -> LaneConfig:
+        """The pipelined lengths with the ``None`` defaults resolved from the lattice spacing d."""
         d = flocking.d
         return LaneConfig(
             lane_start=d if self.lane_start is None else self.lane_start,
@@ -55,10 +58,8 @@ class GameParams:
             grant_gap=0.95 * d if self.grant_gap is None else self.grant_gap,
             horizon=self.grant_horizon, gate_margin=self.gate_margin,
             rebalance_margin=self.rebalance_margin, train=self.train, exit_clearance=self.exit_clearance,
-            hole_trigger=self.hole_trigger, queue_radius=self.queue_radius, pass_gain=self.pass_gain,
+            queue_radius=self.queue_radius, pass_gain=self.pass_gain,
         )
-    assignment_tables: tuple[BimatrixGame, BimatrixGame] = (TABLE_2, TABLE_3)
-    passage_table: BimatrixGame = TABLE_4
 
 
 @dataclass

@@ -7,7 +7,7 @@ from each run's metrics.json, and what the view sent and dropped. First, without
 what one frame costs the event loop by swarm size. Run it alone on the machine
 (``flock /tmp/dgf-rt.lock python benchmarks/view_load.py``): it is timing.
 
-    python benchmarks/view_load.py [--n 8] [--duration 30] [--pages 3]
+    python benchmarks/view_load.py [--n 8] [--duration 30] [--pages 3] [--sockets]
 """
 from __future__ import annotations
 
@@ -39,7 +39,22 @@ def mission_file(tmp: Path, n: int, duration: float) -> Path:
     return path
 
 
-def fly(mission: Path, out: Path, *, view: bool, pages: int) -> tuple[dict[str, Any], dict[str, Any] | None]:
+READERS = """
+import asyncio, sys, aiohttp
+async def read(url):
+    async with aiohttp.ClientSession() as s:
+        async with s.ws_connect(url) as ws:
+            async for _ in ws:
+                pass
+url = sys.argv[1].split("?")[0].replace("http://", "ws://").rstrip("/") + "/ws"
+async def main():
+    await asyncio.gather(*(read(url) for _ in range(int(sys.argv[2]))), return_exceptions=True)
+asyncio.run(main())
+"""
+
+
+def fly(mission: Path, out: Path, *, view: bool, pages: int,
+        sockets: bool = False) -> tuple[dict[str, Any], dict[str, Any] | None]:
     cmd = [sys.executable, "-m", "dgf_mav.cli", "fly", str(mission), "--out", str(out), "--quiet",
            "--ready-timeout", "60"]
     if view:
@@ -47,7 +62,7 @@ def fly(mission: Path, out: Path, *, view: bool, pages: int) -> tuple[dict[str, 
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
                             env=dict(os.environ, PYTHONUNBUFFERED="1"))
     stats: dict[str, Any] | None = None
-    driver = None
+    driver = readers = None
     try:
         if view:
             url = ""
@@ -58,13 +73,16 @@ def fly(mission: Path, out: Path, *, view: bool, pages: int) -> tuple[dict[str, 
             if not url:
                 raise SystemExit("fly printed no view URL")
             threading.Thread(target=lambda: [None for _ in proc.stdout], daemon=True).start()  # type: ignore[union-attr]
-            from tests.view.browser import close_browser, start_browser
+            if sockets:  # plain WebSocket readers in another process: the server's cost alone
+                readers = subprocess.Popen([sys.executable, "-c", READERS, url, str(pages)], cwd=ROOT)
+            else:
+                from tests.view.browser import close_browser, start_browser
 
-            driver = start_browser()
-            driver.get(url)
-            for _ in range(pages - 1):
-                driver.switch_to.new_window("window")  # separate windows: all three draw
+                driver = start_browser()
                 driver.get(url)
+                for _ in range(pages - 1):
+                    driver.switch_to.new_window("window")  # separate windows: all three draw
+                    driver.get(url)
             api = url.split("?")[0].rstrip("/") + "/api/stats"
             while proc.poll() is None:
                 try:
@@ -80,6 +98,9 @@ def fly(mission: Path, out: Path, *, view: bool, pages: int) -> tuple[dict[str, 
     finally:
         if driver is not None:
             close_browser(driver)
+        if readers is not None:
+            readers.kill()
+            readers.wait()
         if proc.poll() is None:
             proc.kill()
             proc.wait()
@@ -117,6 +138,8 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=30.0, help="mission seconds of the DGF phase")
     ap.add_argument("--pages", type=int, default=3)
     ap.add_argument("--frame-sizes", default="8,28,100,300", help="N for the per-frame cost table")
+    ap.add_argument("--sockets", action="store_true",
+                    help="a third run with plain WebSocket readers instead of browsers: the server's share")
     args = ap.parse_args()
     frame_cost([int(x) for x in args.frame_sizes.split(",")])
     print(f"N={args.n}, real time, DGF phase {args.duration:g} s, loop period 50 ms")
@@ -124,8 +147,11 @@ def main() -> None:
           f"{'rate Hz':>8}  view")
     with tempfile.TemporaryDirectory() as tmp:
         mission = mission_file(Path(tmp), args.n, args.duration)
-        for label, view in (("no page", False), (f"{args.pages} pages", True)):
-            m, stats = fly(mission, Path(tmp) / label.replace(" ", "_"), view=view, pages=args.pages)
+        runs = [("no page", False, False), (f"{args.pages} pages", True, False)]
+        if args.sockets:
+            runs.append((f"{args.pages} sockets", True, True))
+        for label, view, sockets in runs:
+            m, stats = fly(mission, Path(tmp) / label.replace(" ", "_"), view=view, pages=args.pages, sockets=sockets)
             loop = m["loop"]
             seen = (f"clients {stats['clients']}, frames sent {stats['frames_sent']}, dropped {stats['frames_dropped']}"
                     if stats else "-")

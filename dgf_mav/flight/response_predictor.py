@@ -11,7 +11,8 @@ The slow mode cannot be measured directly, so a shadow copy of the model runs op
 the setpoints actually sent; its slow-mode state says how much of the measured velocity is
 the slow mode. The same shadow adapts each vehicle's steady-state gain online: the ratio of
 measured to shadow velocity, exponentially weighted, only while the vehicle is commanded to
-move, bounded to [GAIN_MIN, GAIN_MAX] and ignoring samples whose residual is absurd, so bad
+move and the shadow's fast mode has settled (so a merely slower vehicle is not read as a
+weaker one), bounded to [GAIN_MIN, GAIN_MAX] and ignoring samples whose residual is absurd, so bad
 telemetry can bias it only within those bounds and never make it diverge.
 
 :meth:`compensate` inverts the model for guidance: the velocity setpoint whose modelled
@@ -29,10 +30,11 @@ from dgf_mav.identify.model import ResponseParams
 
 __all__ = ["ResponsePredictor", "GAIN_MIN", "GAIN_MAX"]
 
-GAIN_MIN, GAIN_MAX = 0.6, 1.4  # bounds of the online gain correction
+GAIN_MIN, GAIN_MAX = 0.7, 1.3  # bounds of the online gain correction
 ADAPT_TAU_S = 20.0  # memory of the gain estimate, mission seconds
 ADAPT_MIN_SPEED = 0.5  # m/s of shadow speed before a sample says anything about the gain
 ADAPT_MAX_RESIDUAL = 3.0  # m/s: a sample this far from the model is telemetry trouble, not gain
+ADAPT_SETTLED = 0.3  # m/s²: only samples where the shadow's fast mode has settled speak for the gain
 
 _FIELDS = ("delay", "shaping_tau", "fast_tau", "fast_gain", "slow_tau", "slow_gain", "ff_gain", "accel_max",
            "z_tau", "z_gain")
@@ -192,7 +194,12 @@ class ResponsePredictor:
         shadow = self.xf + self.xs
         speed2 = np.sum(shadow ** 2, axis=1)
         resid = np.linalg.norm(v[:, :2] - self.gain[:, None] * shadow, axis=1)
-        use = fresh & (speed2 > ADAPT_MIN_SPEED ** 2) & (resid < ADAPT_MAX_RESIDUAL)
+        # While the fast mode is still moving, a vehicle that is merely slower than its profile
+        # would read as one with less gain: learn only from settled stretches.
+        target = self.p["fast_gain"][:, None] * self._lookup(np.full(self.n, self.sh_t) - self._lag(),
+                                                             np.zeros((self.n, 3)))[0][:, :2]
+        settling = np.linalg.norm(target - self.xf, axis=1) / self.p["fast_tau"]
+        use = fresh & (speed2 > ADAPT_MIN_SPEED ** 2) & (resid < ADAPT_MAX_RESIDUAL) & (settling < ADAPT_SETTLED)
         forget = np.exp(-np.clip(dt, 0.0, 1.0) / ADAPT_TAU_S)
         self._num = np.where(fresh, self._num * forget, self._num) + np.where(use, np.sum(v[:, :2] * shadow, axis=1), 0)
         self._den = np.where(fresh, self._den * forget, self._den) + np.where(use, speed2, 0.0)

@@ -275,10 +275,9 @@ class Controller:
                 self._lane_target[order] = slots[h]
                 self._lane_vel[order] = vel[h]
                 self._queue_dist[h] = (order, row_norm(q[order] - pipe.entry[h]))
-                key = tuple(int(i) for i in order)
-                if key != pipe.order[h]:
-                    pipe.order[h] = key
-                    events.append({"t": t, "kind": "queue", "hole": scene.holes[h].name, "order": list(key)})
+                if not np.array_equal(order, pipe.order[h]):
+                    pipe.order[h] = order
+                    events.append({"t": t, "kind": "queue", "hole": scene.holes[h].name, "order": order.tolist()})
                 cand = int(order[0])
                 if move is not None and cand == move[0]:
                     continue

@@ -107,7 +107,7 @@ class Pipeline:
         self.aim = aim
         self.cruise = params.c_gamma / params.c_gamma_damping
         self.clear_aim = clear_aim
-        self.order: list[tuple[int, ...]] = [() for _ in scene.holes]
+        self.order: list[np.ndarray] = [np.empty(0, dtype=np.intp) for _ in scene.holes]  # last reported
 
     # -- lane -------------------------------------------------------------------------------
     def lane(self, h: int, q: np.ndarray, s_w: np.ndarray, members: np.ndarray,

@@ -1,5 +1,5 @@
 # The paper's scenario (Lin et al. 2023, Figs. 3-10): N = 8 UAVs, one wall, two 3.6 m holes.
-# Geometry from ALGORITHM.md; every parameter not given here takes its paper default.
+# Geometry of the reference interpretation (docs/algorithm.md); every parameter not given here takes its paper default.
 name: two_holes
 origin: {lat: 47.397742, lon: 8.545594, alt: 488.0}
 vehicle: {width: 2.0}

@@ -1,6 +1,6 @@
 # The paper's N = 28 scenario with the fastest safe game settings found here (README, "Beating the paper"):
 # decide earlier (60 m), open the queue at 15 m, a tighter 8 m queue and an aim point 1 m past the hole.
-# Geometry from ALGORITHM.md; every parameter not given here takes its paper default.
+# Geometry of the reference interpretation (docs/algorithm.md); every parameter not given here takes its paper default.
 name: two_holes_n28_fast
 origin: {lat: 47.397742, lon: 8.545594, alt: 488.0}
 vehicle: {width: 2.0}

@@ -2,7 +2,7 @@
 
 Why a subclass of the PX4 :class:`~mock_autopilot.autopilot.Vehicle`: physics, frames,
 parameters, message intervals, timesync and the sans-I/O shape are common MAVLink; what
-differs is a handful of rules, each a method here. Measured behaviour is in PX4-FACTS.md
+differs is a handful of rules, each a method here. Measured behaviour is in docs/autopilots.md
 (ArduCopter section); the rest follows ArduCopter's sources and the ArduPilot dev wiki
 ("Copter Commands in Guided Mode"):
 
@@ -63,7 +63,7 @@ ARMABLE = {CopterMode.STABILIZE, CopterMode.ALT_HOLD, CopterMode.LOITER, CopterM
 _GUIDED_FLAG_MODES = {CopterMode.AUTO, CopterMode.RTL, CopterMode.LOITER, CopterMode.GUIDED, CopterMode.CIRCLE,
                       CopterMode.POSHOLD, CopterMode.BRAKE}
 
-# Cold-start SITL took ~44 s to a usable position estimate (PX4-FACTS.md); the mock's default
+# Cold-start SITL took ~44 s to a usable position estimate (measured); the mock's default
 # is shorter so that a demo does not sit idle, and tests shorten it further.
 ARDUCOPTER_BOOT = BootTiming(telemetry=0.5, heartbeat=1.0, ready=10.0)
 

@@ -4,7 +4,7 @@ The swarm owns sockets, codecs and the clock; a :class:`Vehicle` only decides wh
 do. That keeps every rule here (boot timing, arming checks, offboard entry and loss, modes,
 parameters, message intervals) testable without a socket and cheap enough for 200 vehicles.
 
-Behaviour follows PX4-FACTS.md (measured SITL) where it says something, PX4 sources otherwise.
+Behaviour follows PX4 SITL as measured (docs/autopilots.md) where it says something, PX4 sources otherwise.
 """
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ from mock_autopilot.physics import AXIS_HOLD, AXIS_POSITION, AXIS_VELOCITY, YAW_
 M = mavlink
 
 # Offboard loss with COM_OBL_RC_ACT 0-2 and no RC: PX4 reports POSCTL but, lacking sticks,
-# descends at this rate until it lands (PX4-FACTS.md).
+# descends at this rate until it lands (measured on PX4 SITL).
 NO_RC_DESCENT = 0.85
 # Setpoints must arrive at least this often to count as a live offboard stream (PX4: >= 2 Hz).
 SETPOINT_MAX_GAP = 0.5
@@ -36,7 +36,7 @@ UPDATE_PERIOD = 0.02  # how often (sim s) mode logic and failsafes are evaluated
 
 @dataclass(frozen=True)
 class BootTiming:
-    """Seconds of simulated time after power-on; PX4 SITL defaults (PX4-FACTS.md).
+    """Seconds of simulated time after power-on; PX4 SITL defaults as measured.
 
     Tests shorten these; ``--time-scale`` shortens them in wall time.
     """

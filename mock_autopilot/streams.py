@@ -1,6 +1,6 @@
 """Telemetry streams: what PX4 sends unasked, at which rate, and how each message is built.
 
-Rates are PX4 SITL's defaults on the offboard ("onboard") link as measured (PX4-FACTS.md):
+Rates are PX4 SITL's defaults on the offboard ("onboard") link as measured on PX4 SITL (docs/autopilots.md):
 about 400 messages per second per vehicle. That load is the point: a ground controller that
 copes with the mock copes with SITL. ``LEAN`` is for big swarms where only positions matter.
 

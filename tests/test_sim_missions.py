@@ -1,7 +1,7 @@
 """DGF on the paper's missions and on geometries it was not tuned for (issues 2 and 12).
 
 Every run is a real headless simulation (about a second each); assertions are the safety and
-success metrics of ALGORITHM.md, judged from positions by dgf_mav.analysis.metrics, for both
+success metrics of docs/algorithm.md, judged from positions by dgf_mav.analysis.metrics, for both
 passage schemes: ``pipelined`` (the default) and ``paper``. Safety is the same bar for both:
 after the first 10 s no pair closer than d - δ (4.4 m), never two UAVs in a hole, no
 collision, no wall contact, no push-back. Speed figures are in benchmarks/passage.py.
@@ -98,7 +98,7 @@ def test_holes_off_centre_from_the_swarm(scheme):
 
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_fifty_uavs_with_targets_close_behind_the_wall(scheme):
-    # The known failure mode (ALGORITHM.md): through-UAVs pile up at the exit and push the next
+    # The known failure mode (docs/algorithm.md): through-UAVs pile up at the exit and push the next
     # one back. The exit clearance of S3 keeps the exit free, also at pipelined arrival rates.
     # 25 UAVs gathering 20 m behind the wall squeeze each other below d - δ in both schemes
     # (4.20 m paper, 4.21 m pipelined, seed 0), so the pair bar here is the older 4.0 m.

@@ -2,7 +2,7 @@
 
 The accumulator sees one sample per control step (mission-frame positions) and never asks
 the controller what it believes: crossings, crashes, collisions and hole occupancy are
-recomputed from geometry (ALGORITHM.md, "Metrics"). Counting is by UAV, not by crossing: a
+recomputed from geometry (docs/algorithm.md, "Metrics"). Counting is by UAV, not by crossing: a
 UAV pushed back through a hole is not through until it crosses again.
 """
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The pure DGF core: numpy arrays in, accelerations and motion states out.
 
-No asyncio, sockets, clocks, files or CLI here (DESIGN.md principle 1): the simulator, the
+No asyncio, sockets, clocks, files or CLI here (docs/architecture.md): the simulator, the
 ground controller and the benchmarks all drive this same code.
 """
 from dgf_mav.core.dgf import Controller

@@ -5,7 +5,7 @@ controller keeps the game state (assignments, who is passing, who is through) be
 but no clock and no I/O: the simulator and the ground controller feed it positions and the
 mission time, and it is deterministic for the same inputs.
 
-Interpretation (ALGORITHM.md, "what really works"):
+Interpretation (docs/algorithm.md, "Motion states"):
 - S1/S2 ``uα + uβ + uγ(hole target)``; before the decision every UAV heads for the centroid
   of the next wall's targets (state FLOCK).
 - S3 asymmetric: the passing UAV feels no inter-UAV force and aims ``aim_beyond`` past the

@@ -17,7 +17,7 @@ DENSE_MAX = 96  # below this many agents the dense triangle is faster than build
 
 @dataclass(frozen=True)
 class FlockingParams:
-    """Paper parameters. Damping gains follow ALGORITHM.md: cpα = 2√cqα, cpβ = 2√cqβ."""
+    """Paper parameters. Damping gains follow docs/algorithm.md: cpα = 2√cqα, cpβ = 2√cqβ."""
 
     d: float = 5.0
     r: float = 6.0

@@ -1,7 +1,7 @@
 """Walls with holes: β-agent projections, wall-plane crossings and hole membership.
 
 A wall is a segment; its holes cut it into solid pieces. Every UAV is projected onto every
-solid piece, clamped to the piece, so each hole edge acts as a point obstacle (ALGORITHM.md).
+solid piece, clamped to the piece, so each hole edge acts as a point obstacle (docs/algorithm.md).
 Walls may have any orientation and any number of holes; several walls are crossed in the
 order given. Each wall's normal points to the side of its holes' targets ("forward").
 """

@@ -2,7 +2,7 @@
 
 The vehicle takes velocity setpoints with acceleration feed-forward, so DGF's acceleration
 ``u`` becomes ``v_sp = v_pred + u·dt`` (the *predicted measured* velocity plus one period of
-``u``; integrating our own commanded velocity instead fails, ALGORITHM.md) and ``u`` itself is
+``u``; integrating our own commanded velocity instead fails, docs/algorithm.md) and ``u`` itself is
 the feed-forward. Real vehicles do not deliver that (PX4 SIH reaches 65 % of a step at once,
 the rest over seconds; ArduCopter integrates the feed-forward itself), so when the predictor
 carries the vehicle's identified response, ``v_sp`` is instead the model's inverse: the

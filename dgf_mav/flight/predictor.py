@@ -1,6 +1,6 @@
 """State prediction: where each vehicle will be when the setpoint we compute now takes effect.
 
-Why this exists (ALGORITHM.md, "Over MAVLink"): the DGF α-lattice is a stiff, lightly damped
+Why this exists (docs/algorithm.md, "Over MAVLink"): the DGF α-lattice is a stiff, lightly damped
 spring network. Fed telemetry that is 30-50 ms old plus the uplink delay, its forces act on
 where the vehicles *were*, the loop gains phase lag, and at N=28 the lattice chatters into the
 wall. Predicting every vehicle forward over ``t_effect − t_sample`` removes that lag.

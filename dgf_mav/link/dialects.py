@@ -45,7 +45,7 @@ MODE_FLAG_CUSTOM = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED  # 1
 # SET_POSITION_TARGET_LOCAL_NED.type_mask: ignore position (bits 0-2), yaw (10) and yaw rate
 # (11); use velocity and acceleration (feed-forward). PX4 >= 1.13 takes this combination.
 TYPE_MASK_VEL_ACCEL = 0b0000_1100_0000_0111  # 0x0C07 = 3079
-# Velocity only (what PX4-FACTS measured, 0x0DC7), for autopilots that reject accelerations.
+# Velocity only (0x0DC7, as measured on PX4 SITL; docs/autopilots.md), for autopilots that reject accelerations.
 TYPE_MASK_VEL = 0b0000_1101_1100_0111
 
 

@@ -76,7 +76,7 @@ class Wall(_Model):
 
 
 class Flocking(_Model):
-    """Olfati-Saber parameters; defaults are the paper's (ALGORITHM.md)."""
+    """Olfati-Saber parameters; defaults are the paper's (docs/algorithm.md)."""
 
     d: Positive = 5.0
     r: Positive = 6.0

@@ -1,4 +1,4 @@
-"""Offboard loss: out of OFFBOARD within COM_OF_LOSS_T, then what COM_OBL_RC_ACT says (PX4-FACTS)."""
+"""Offboard loss: out of OFFBOARD within COM_OF_LOSS_T, then what COM_OBL_RC_ACT says (as measured on PX4 SITL)."""
 from __future__ import annotations
 
 import asyncio

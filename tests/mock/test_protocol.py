@@ -116,7 +116,7 @@ async def test_takeoff_and_land_disarms_after_landing(ports, client_factory):
         await swarm.wait_for(lambda: not swarm.vehicles[0].armed, timeout=30, what="auto-disarm")
         assert swarm.vehicles[0].landed and swarm.vehicles[0].mode_name == "AUTO.LAND"
         assert swarm.stats(0).get("disarm_landed") == 1
-        # PX4-FACTS: left in Land mode, the next arming is refused until Hold is selected.
+        # Measured on PX4 SITL: left in Land mode, the next arming is refused until Hold is selected.
         assert (await c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)).result == M.MAV_RESULT_DENIED
         assert (await c.command(M.MAV_CMD_DO_SET_MODE, 1, 4, 3)).result == M.MAV_RESULT_ACCEPTED
         assert (await c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)).result == M.MAV_RESULT_ACCEPTED

@@ -344,9 +344,10 @@ class Controller:
             lane |= exit_zone
             in_lane = (groups[i] == groups[j]) & (lane[i] | lane[j]) & active[i] & active[j]
             pair = np.where(in_lane[:, None], rep + cons, pair)
-            # A follower in a train of passers also matches its leader's velocity: repulsion
-            # alone is an undamped spring chain that sends a shock wave back down the lane.
-            pair = np.where((passing[i] & passing[j])[:, None], rep + cons, pair)
+            # Passers copy the leader's velocity (no spring chain); before the wall only axially (else into the edge)
+            ax, early = self.pipeline.normal[self.pass_hole[i]], self.stage <= self._hole_wall[self.pass_hole]
+            axial = np.where((early[i] & early[j])[:, None], np.einsum("ij,ij->i", cons, ax)[:, None] * ax, cons)
+            pair = np.where((passing[i] & passing[j])[:, None], rep + axial, pair)
         # Asymmetric S3: a passing UAV ignores the others, they still feel its repulsion. Among
         # passers (one clearing the exit, the next entering) the later grant yields to the
         # earlier one, never the reverse: symmetric repulsion between them blocks the hole.

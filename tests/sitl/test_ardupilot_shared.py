@@ -39,12 +39,12 @@ def _events(path: Path) -> list[dict]:
 @pytest.mark.timeout(300)
 def test_three_arducopters_on_one_port_cold_start_default_flags(tmp_path: Path, sitl_swarms) -> None:
     from dgf_mav.mission import load_mission
+    from dgf_mav.sitl.builds import find_build
     from dgf_mav.sitl.plan import homes_for
 
     sitl_swarms.release()
-    build = Path(os.environ["DGF_ARDUPILOT_SITL"])
-    binary = build / "bin" / "arducopter" if (build / "bin" / "arducopter").exists() else build / "build/sitl/bin/arducopter"
-    defaults = build / "copter.parm" if (build / "copter.parm").exists() else build / "Tools/autotest/default_params/copter.parm"
+    build = find_build("ardupilot", os.environ["DGF_ARDUPILOT_SITL"])  # archive or source-build layout
+    binary, defaults = build.binary, build.data
     mission = MISSIONS / "two_holes.yaml"
     homes = homes_for(load_mission(mission).with_overrides(**{"swarm.count": 3}), 3)
     instances = []

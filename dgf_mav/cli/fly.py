@@ -211,7 +211,8 @@ async def _fly(args: argparse.Namespace, mission: Any, endpoints: list[Endpoint]
         elif endpoints is None:
             swarm = await stack.enter_async_context(EmbeddedSwarm(
                 Path(args.mission), mission.swarm.count, time_scale=args.time_scale, loss=args.mock_loss,
-                delay_ms=args.mock_delay / args.time_scale, signing_key=args.signing_key))
+                delay_ms=args.mock_delay / args.time_scale, signing_key=args.signing_key,
+                out_dir=Path(out)))
             endpoints = swarm.endpoints
             status.log(f"embedded mock swarm: {len(endpoints)} vehicles on udp 127.0.0.1:{swarm.base_port}+i, "
                        f"time scale {args.time_scale:g}")

@@ -117,6 +117,7 @@ def test_simulation_is_deterministic_for_a_seed():
         assert a[key] == b[key]
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_a_hundred_uavs_do_not_push_the_front_ones_through_the_wall(scheme):
     # Without the wall barrier (control.wall_keep_out: 0) the crowd behind pressed front UAVs

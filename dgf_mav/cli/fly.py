@@ -60,7 +60,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sysid", type=int, default=255, help="our MAVLink system id (default 255)")
     p.add_argument("--telemetry-hz", type=positive_float, default=50.0,
                    help="LOCAL_POSITION_NED rate to request (default 50)")
-    p.add_argument("--predictor", choices=("model", "cv", "none"), default="model", help=argparse.SUPPRESS)
+    p.add_argument("--predictor", choices=("model", "lag", "cv", "none"), default="model",
+                   help="state predictor: model (the identified response of each vehicle's autopilot, "
+                   "default), lag (first-order 0.2 s), cv (constant velocity), none")
     p.add_argument("--no-predict", action="store_true", help=argparse.SUPPRESS)  # debug: show the failure
     sitl = p.add_argument_group("real SITL swarm started for the flight (like dgf-mav sitl; ArduCopter runs at "
                                 "--time-scale)")
@@ -75,6 +77,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                      help="also pass what the ground station sends on to the vehicles (a second commander!)")
     mock = p.add_argument_group("embedded mock swarm (only without --connect)")
     mock.add_argument("--mock-loss", type=_fraction, default=0.0, metavar="P", help="datagram loss, both ways")
+    mock.add_argument("--mock-profile", metavar="PROFILE[,PROFILE...]",
+                      help="velocity response the mock imitates: px4_sih, ardupilot_copter, ideal (first-order "
+                      "0.2 s) or a profile YAML; default: each personality's identified profile")
     mock.add_argument("--mock-delay", type=float, default=0.0, metavar="MS",
                       help="added network delay each way, mission milliseconds (divided by --time-scale on the wire)")
     add_common(p)
@@ -212,7 +217,7 @@ async def _fly(args: argparse.Namespace, mission: Any, endpoints: list[Endpoint]
             swarm = await stack.enter_async_context(EmbeddedSwarm(
                 Path(args.mission), mission.swarm.count, time_scale=args.time_scale, loss=args.mock_loss,
                 delay_ms=args.mock_delay / args.time_scale, signing_key=args.signing_key,
-                out_dir=Path(out)))
+                extra_args=("--profile", args.mock_profile) if args.mock_profile else (), out_dir=Path(out)))
             endpoints = swarm.endpoints
             status.log(f"embedded mock swarm: {len(endpoints)} vehicles on udp 127.0.0.1:{swarm.base_port}+i, "
                        f"time scale {args.time_scale:g}")

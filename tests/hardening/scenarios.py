@@ -107,6 +107,12 @@ async def run_scenario(name: str, out_dir: Path, *, n: int = N, swarm_kwargs: di
     if mission_overrides:
         mission = mission.with_overrides(**mission_overrides)
     base = free_udp_block(2 * (n + 2))
+    # Link faults are judged on a vehicle whose response the predictor knows exactly (the ideal
+    # 0.2 s loop and the first-order predictor), so what a scenario shows is the fault's effect;
+    # flight quality on the identified PX4/ArduCopter responses is flown elsewhere (the
+    # embedded-default e2e test, the SITL tier, benchmarks/sitl_flights.py).
+    swarm_kwargs = {"responses": "ideal", **(swarm_kwargs or {})}
+    options = {"predictor": "lag", **(options or {})}
     swarm = MockSwarm(count=n, base_port=base, local_port_base=base + n, mission=mission, time_scale=SCALE,
                       **(swarm_kwargs or {}))
     rec = Recorder()

@@ -23,7 +23,7 @@ from mock_autopilot.autopilot import BootTiming
 from mock_autopilot.swarm import MockSwarm
 from tests.ground.conftest import free_udp_base
 
-pytestmark = pytest.mark.timeout(600)
+pytestmark = [pytest.mark.timeout(600), pytest.mark.long]  # ~4 min of real-time SITL
 MOCK_SCALE = 2.0
 
 

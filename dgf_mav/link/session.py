@@ -35,13 +35,11 @@ from dgf_mav.link.clock import ScaledClock
 from dgf_mav.link.codec import DISABLED, MavCodec, SigningConfig
 from dgf_mav.link.commands import CommandSender, RetryPolicy
 from dgf_mav.link.dialects import SUPPORTED_AUTOPILOTS, Dialect, Mode, autopilot_name, dialect_for
-from dgf_mav.link.plausibility import VehicleClock, kinematics_problem, offset_problem
+from dgf_mav.link.plausibility import VehicleClock, kinematics_problem
+from dgf_mav.link.origin import OriginTracking
 from dgf_mav.link.frames import (
     Geodetic,
     MissionFrame,
-    origin_from_gps_global_origin,
-    reference_from_global,
-    reference_from_home,
 )
 from dgf_mav.link.telemetry import TelemetryTable
 from dgf_mav.link.timing import OffsetEstimator, RttEstimator
@@ -63,7 +61,7 @@ _NOT_VEHICLES = {M.MAV_TYPE_GCS, M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_TYPE_GIMBA
 EventSink = Callable[[str, dict[str, Any]], None]
 
 
-class VehicleSession:
+class VehicleSession(OriginTracking):
     def __init__(
         self,
         index: int,
@@ -275,46 +273,6 @@ class VehicleSession:
         if self.origin_source is None:
             self._local_refs.append((msg.time_boot_ms, t.local[i].copy()))
             self._try_global_pairing()
-
-    def _on_global_position(self, msg, now: float) -> None:
-        if self.origin_source is None:
-            self._global_refs.append((msg.time_boot_ms, reference_from_global(msg)))
-            self._try_global_pairing()
-
-    def _try_global_pairing(self) -> None:
-        for gt, geo in self._global_refs:
-            for lt, local in self._local_refs:
-                if abs(gt - lt) <= 5:
-                    self._set_offset(self.frame.offset_from_reference(geo, local), "global_position")
-                    return
-
-    def _on_gps_origin(self, msg, now: float) -> None:
-        self._set_offset(self.frame.offset_from_origin(origin_from_gps_global_origin(msg)), "gps_global_origin")
-
-    def _on_home(self, msg, now: float) -> None:
-        if self.origin_source in (None, "global_position"):
-            geo, local = reference_from_home(msg)
-            self._set_offset(self.frame.offset_from_reference(geo, local), "home_position")
-
-    def _set_offset(self, offset: np.ndarray, source: str) -> None:
-        rank = {"global_position": 0, "home_position": 1, "gps_global_origin": 2}
-        if self.origin_source is not None and rank[source] < rank[self.origin_source]:
-            return
-        problem = offset_problem(offset)
-        if problem is not None:
-            self._reject(problem)
-            return
-        if self.origin_frozen and self.table.offset_known[self.index]:
-            if np.linalg.norm(self.table.offset[self.index] - offset) > 0.5:
-                self._reject("origin_moved_in_flight")
-            return
-        moved = self.table.offset_known[self.index] and np.linalg.norm(self.table.offset[self.index] - offset) > 0.5
-        self.table.offset[self.index] = offset
-        self.table.offset_known[self.index] = True
-        if self.origin_source != source or moved:
-            self.on_event("origin", {"uav": self.index, "source": source,
-                                     "offset": [round(float(x), 3) for x in offset]})
-        self.origin_source = source
 
     def _on_timesync(self, msg, now: float) -> None:
         if msg.tc1 == 0 or msg.ts1 not in self._timesync_sent:

@@ -118,7 +118,7 @@ def sys_status(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
     else:
         enabled, health = ENABLED_BOOT, HEALTH_BOOT
     return M.MAVLink_sys_status_message(present, enabled, health, 250 if v.armed else 0, 12600,
-                                        1000 if v.armed else 0, 100, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+                                        1000 if v.armed else 0, v.battery_remaining(now), 0, 0, 0, 0, 0, 0, 0, 0, 0)
 
 
 def gps_raw_int(v: "Vehicle", now: float) -> mavlink.MAVLink_message:

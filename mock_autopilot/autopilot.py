@@ -82,6 +82,11 @@ class Vehicle(inbound.Inbound):
         self.boot = boot
         self.params = params or self.default_params(sysid)
         self.fence = FenceStore()  # geofence uploaded over the mission protocol (mock_autopilot.fence)
+        # Battery: full at boot, drained at battery_drain percent per mission second while armed
+        # (0 = never; tests set it to make one vehicle run low).
+        self.battery_drain = 0.0
+        self._battery_used = 0.0
+        self._battery_t: float | None = None
         self.counters: Counter[str] = Counter()
         self.power_on(physics.time)
 
@@ -336,6 +341,13 @@ class Vehicle(inbound.Inbound):
             ph.pos_sp[i, 2] = ph.pos[i, 2]
         else:
             ph.axis_mode[i] = AXIS_HOLD
+
+    def battery_remaining(self, now: float) -> int:
+        """Percent left, as SYS_STATUS / BATTERY_STATUS report it."""
+        if self._battery_t is not None and self.armed:
+            self._battery_used += self.battery_drain * max(0.0, now - self._battery_t)
+        self._battery_t = now
+        return int(max(0.0, 100.0 - self._battery_used))
 
     def _arm(self, now: float) -> None:
         ph, i = self.physics, self.i

@@ -196,7 +196,7 @@ def sys_status(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
     present = _SENSORS | PREARM
     health = _SENSORS | (PREARM if v.ready(now) else 0)
     return mavlink.MAVLink_sys_status_message(
-        present, present, health, 250, 16200, 1000 if v.armed else 50, 90, 0, 0, 0, 0, 0, 0, 0, 0, 0
+        present, present, health, 250, 16200, 1000 if v.armed else 50, v.battery_remaining(now), 0, 0, 0, 0, 0, 0, 0, 0, 0
     )
 
 
@@ -213,7 +213,7 @@ def battery_status(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
     cells = [4050] * 4 + [65535] * 6
     return mavlink.MAVLink_battery_status_message(
         0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 2500, cells,
-        1000 if v.armed else 50, -1, -1, 90, 0, mavlink.MAV_BATTERY_CHARGE_STATE_OK, [0] * 4, 0, 0,
+        1000 if v.armed else 50, -1, -1, v.battery_remaining(now), 0, mavlink.MAV_BATTERY_CHARGE_STATE_OK, [0] * 4, 0, 0,
     )
 
 

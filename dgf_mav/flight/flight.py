@@ -37,7 +37,7 @@ from dgf_mav.flight.fleet import Fleet
 from dgf_mav.flight.guidance import Guidance, Limits
 from dgf_mav.flight.options import OPERATOR_COMMANDS, FlightOptions, Observer
 from dgf_mav.flight.predictor import bind_profiles, make_predictor
-from dgf_mav.flight.readiness import wait_ready
+from dgf_mav.flight.readiness import quietly, wait_ready
 from dgf_mav.flight.roster import Roster
 from dgf_mav.flight.safety import SafetyEnvelope
 from dgf_mav.flight.scheduler import LoopStats, Ticker
@@ -48,6 +48,7 @@ from dgf_mav.flight.status import StatusView
 from dgf_mav.flight.summary import finish
 from dgf_mav.flight.supervisor import GuardedTlog, Supervisor
 from dgf_mav.link.clock import ScaledClock
+from dgf_mav.link.dialects import Mode
 from dgf_mav.link.frames import Geodetic, MissionFrame
 from dgf_mav.link.session import VehicleSession
 from dgf_mav.link.telemetry import TelemetryTable
@@ -345,6 +346,10 @@ class Flight:
         age = now - snap.arrival_t
         fresh = age <= self.mission.safety.stale_after_s
         roster.watch(self.sessions, fresh, age, judge_modes=self.phase in ("climb", "dgf"))
+        for i in roster.low_battery(self.sessions, self.mission.safety.min_battery_pct):
+            # Out of the game, held where it is (the others treat it as an obstacle) rather than
+            # left to the offboard-loss failsafe, which on PX4 descends through the swarm.
+            self.supervisor.spawn(quietly(self.sessions[i].set_mode(Mode.HOLD)), f"battery-hold {i}")
         active = roster.active
         t_game = now - self._dgf_start - self._paused_total if self._dgf_start is not None else 0.0
         result = self.cycle.step(CycleInput(

@@ -42,7 +42,8 @@ class Roster:
         self.excluded[i] = True
         self.streaming[i] = False
         self.reason[i] = reason
-        self._emit("stale" if reason == "stale" else "failsafe", uav=i, reason=reason, excluded=True, **data)
+        kind = reason if reason in ("stale", "battery_low") else "failsafe"
+        self._emit(kind, uav=i, reason=reason, excluded=True, **data)
 
     def watch(self, sessions: Sequence[VehicleSession], fresh: np.ndarray, ages: np.ndarray, *,
               judge_modes: bool) -> None:
@@ -64,6 +65,19 @@ class Roster:
             if self.reason[i] == "stale":
                 self._reported_back[i] = True
                 self._emit("vehicle_back", uav=int(i), held_out=True)
+
+    def low_battery(self, sessions: Sequence[VehicleSession], min_pct: float) -> list[int]:
+        """Vehicles in flight and in the game whose reported battery fell below ``min_pct``:
+        excluded here (kept as obstacles for the others); the flight tells them to hold."""
+        out = []
+        if min_pct <= 0:
+            return out
+        for s in sessions:
+            i = s.index
+            if self.in_flight[i] and not self.excluded[i] and s.battery_pct is not None and s.battery_pct < min_pct:
+                self.exclude(i, "battery_low", battery_pct=s.battery_pct, min_pct=min_pct)
+                out.append(i)
+        return out
 
     def summary(self) -> list[dict[str, Any]]:
         return [{"uav": int(i), "reason": self.reason[i]} for i in np.flatnonzero(self.excluded)]

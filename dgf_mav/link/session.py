@@ -109,6 +109,7 @@ class VehicleSession(OriginTracking):
         self.armed = False
         self.prearm_ok: bool | None = None
         self.landed_state = M.MAV_LANDED_STATE_UNDEFINED
+        self.battery_pct: int | None = None  # SYS_STATUS battery_remaining, None until reported
         self.heartbeats = 0
         self.origin_source: str | None = None
         self.vclock = VehicleClock()
@@ -239,6 +240,8 @@ class VehicleSession(OriginTracking):
         self.custom_mode, self.mode, self.armed = msg.custom_mode, mode, armed
 
     def _on_sys_status(self, msg, now: float) -> None:
+        if 0 <= msg.battery_remaining <= 100:  # -1: the autopilot does not estimate it
+            self.battery_pct = int(msg.battery_remaining)
         present = msg.onboard_control_sensors_present & PREARM_BIT
         self.prearm_ok = bool(msg.onboard_control_sensors_health & PREARM_BIT) if present else True
 

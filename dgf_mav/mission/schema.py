@@ -143,6 +143,9 @@ class Safety(_Model):
     min_altitude: NonNegative = 2.0
     max_altitude: Positive = 120.0
     stale_after_s: Positive = 1.0
+    # A vehicle reporting less battery than this (SYS_STATUS, percent) is taken out of the game
+    # and told to hold where it is; the others fly around it. 0 turns the rule off.
+    min_battery_pct: Annotated[NonNegative, Field(le=100)] = 20.0
 
 
 class Mission(_Model):

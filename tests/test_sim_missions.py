@@ -33,7 +33,11 @@ def assert_safe_success(m: dict) -> None:
     assert m["min_pair_distance_m"] >= MIN_PAIR, m
 
 
-@pytest.mark.parametrize("seed", range(5))
+# Seeds 0-2 in the default run, 3-4 in the long tier (CI budget); benchmarks/passage.py has all.
+SEEDS = [0, 1, 2, pytest.param(3, marks=pytest.mark.long), pytest.param(4, marks=pytest.mark.long)]
+
+
+@pytest.mark.parametrize("seed", SEEDS)
 @pytest.mark.parametrize("name", ["two_holes", "two_holes_n28"])
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_dgf_paper_missions(scheme, name, seed):
@@ -57,7 +61,7 @@ def test_pipelined_is_not_slower_than_the_papers_scheme():
     assert pipelined["passage_time_s"] < paper["passage_time_s"]
 
 
-@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("seed", [0, 1, *(pytest.param(s, marks=pytest.mark.long) for s in (2, 3, 4))])
 @pytest.mark.parametrize("name", ["two_holes", "two_holes_n28"])
 def test_plain_flocking_is_blocked(name, seed):
     m = run_sim(load_mission(MISSIONS / f"{name}.yaml"), seed=seed, algo="flocking")

@@ -40,6 +40,7 @@ async def _identify(*args: str) -> asyncio.subprocess.Process:
         stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
 
 
+@pytest.mark.long  # flies the step script (~90 s); the fence and Ctrl-C tests fly it too, briefly
 async def test_identify_recovers_the_mock_vehicles_response(tmp_path: Path) -> None:
     base = free_udp_base(1)
     out = tmp_path / "id"

@@ -72,6 +72,7 @@ def _land(ports: list[int], timeout: float = 90.0) -> None:
 
 
 @pytest.mark.sitl("px4", "ardupilot")
+@pytest.mark.long
 @pytest.mark.xfail(reason="known gap: the mixed real swarm has failed (7/8 through, 2 wall contacts; a PX4 vehicle "
                    "left OFFBOARD) — see the SITL table in README", strict=False)
 @pytest.mark.timeout(480)

@@ -21,7 +21,8 @@ class MockProcess:
     def __init__(self, mission: str, base: int) -> None:
         self.base = base
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "mock_autopilot", "--spawn", mission, "--count", str(N), "--base-port", str(base),
+            [sys.executable, "-m", "mock_autopilot", "--spawn", mission, "--count", str(N), "--profile", "ideal",
+             "--base-port", str(base),
              "--local-port-base", str(base + N), "--time-scale", str(SCALE)],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
 
@@ -37,7 +38,10 @@ class MockProcess:
 def _fly(base: int, out, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-m", "dgf_mav.cli", "fly", str(MISSIONS / "two_holes.yaml"), "--connect",
-         f"udpin://127.0.0.1:{base}-{base + N - 1}", "--time-scale", str(SCALE), "--out", str(out), *extra],
+         f"udpin://127.0.0.1:{base}-{base + N - 1}", "--time-scale", str(SCALE), "--out", str(out),
+         # URL handling on a known response (ideal mock, first-order predictor); flight quality on
+         # the identified responses is the embedded-default test's and the SITL tier's
+         "--predictor", "lag", *extra],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
         env=dict(os.environ, PYTHONUNBUFFERED="1"))
 

@@ -52,22 +52,10 @@ def random_layout(n: int, seed: int) -> dict[str, Any]:
     }
 
 
-def off_centre() -> dict[str, Any]:
-    """Both holes well to one side of the swarm, different widths, the wall farther out."""
-    return {
-        "name": "off_centre",
-        "swarm": {"count": 16},
-        "walls": [{"start": [70, -150], "end": [70, 150],
-                   "holes": [{"name": "L", "center": [70, 38], "width": 3.8},
-                             {"name": "R", "center": [70, 64], "width": 4.4}]}],
-        "targets": {"L": [100, 38], "R": [100, 64]},
-    }
-
-
 def case_mission(case: str, seed: int) -> tuple[Mission, int | None, float | None]:
     """Mission, UAV count override and duration for one case name and seed."""
     if case == "off_centre":
-        return parse_mission(off_centre()), None, 300.0
+        return load_mission(ROOT / "missions" / "off_centre.yaml"), None, 300.0
     if case.startswith("random:"):
         n = int(case.split(":", 1)[1])
         return parse_mission(random_layout(n, seed)), None, 120.0 + 6.0 * n

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from dgf_mav.mission import load_mission, parse_mission
+from dgf_mav.mission import load_mission
 from dgf_mav.sim import run_sim
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -81,21 +81,9 @@ def test_bundled_geometries(scheme, name, seed):
             assert sorted(m["per_hole"].values()) == [8, 8, 8]
 
 
-def off_centre_mission() -> dict:
-    # Both holes well to one side of the swarm, different widths, wall farther out.
-    return {
-        "name": "off_centre",
-        "swarm": {"count": 16},
-        "walls": [{"start": [70, -150], "end": [70, 150],
-                   "holes": [{"name": "L", "center": [70, 38], "width": 3.8},
-                             {"name": "R", "center": [70, 64], "width": 4.4}]}],
-        "targets": {"L": [100, 38], "R": [100, 64]},
-    }
-
-
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_holes_off_centre_from_the_swarm(scheme):
-    mission = parse_mission(off_centre_mission()).with_overrides(**{"game.mode": scheme})
+    mission = load_mission(MISSIONS / "off_centre.yaml").with_overrides(**{"game.mode": scheme})
     m = run_sim(mission, seed=2, duration=300)
     assert_safe_success(m)
 

@@ -13,11 +13,11 @@ from dgf_mav.identify.script import Script
 from mock_autopilot.physics import AXIS_VELOCITY, SwarmPhysics
 from mock_autopilot.response import Response
 
-__all__ = ["drive"]
+__all__ = ["drive", "hovering"]
 
 
-def drive(script: Script, response: Response, *, rate: float = 200.0, sp_hz: float = 20.0,
-          tel_hz: float = 50.0) -> IdRecord:
+def hovering(response: Response, rate: float) -> SwarmPhysics:
+    """One vehicle with ``response``, armed and hovering at 10 m, flown by velocity setpoints."""
     ph = SwarmPhysics(1, rate=rate)
     ph.set_response(0, response)
     ph.set_armed(0, True)
@@ -25,6 +25,12 @@ def drive(script: Script, response: Response, *, rate: float = 200.0, sp_hz: flo
     ph.armed_at[0] = -10.0
     ph.pos[0] = (0.0, 0.0, -10.0)
     ph.axis_mode[0] = AXIS_VELOCITY
+    return ph
+
+
+def drive(script: Script, response: Response, *, rate: float = 200.0, sp_hz: float = 20.0,
+          tel_hz: float = 50.0) -> IdRecord:
+    ph = hovering(response, rate)
     rec = Recorder(1, response.name, [s.label for s in script.segments])
     dt = 1.0 / rate
     sp_every, tel_every = int(round(rate / sp_hz)), int(round(rate / tel_hz))

@@ -13,8 +13,9 @@ from dgf_mav.flight.predictor import VelocityLagPredictor
 from dgf_mav.flight.response_predictor import GAIN_MAX, GAIN_MIN, ResponsePredictor
 from dgf_mav.identify.profile import load_profile
 from dgf_mav.identify.script import standard_script
-from mock_autopilot.physics import AXIS_VELOCITY, SwarmPhysics
 from mock_autopilot.response import load_response
+
+from tests.identify.drive import hovering
 
 RATE = 200.0
 
@@ -22,13 +23,7 @@ RATE = 200.0
 def _fly(response, predictors, *, horizon: float = 0.3, corrupt: bool = False, duration: float | None = None):
     """Fly the standard script on the physics; squared position errors per predictor."""
     script = standard_script(step_s=8.0, stop_s=6.0, climb=0.0)
-    ph = SwarmPhysics(1, rate=RATE)
-    ph.set_response(0, response)
-    ph.set_armed(0, True)
-    ph.landed[0] = False
-    ph.armed_at[0] = -10.0
-    ph.pos[0] = (0.0, 0.0, -10.0)
-    ph.axis_mode[0] = AXIS_VELOCITY
+    ph = hovering(response, RATE)
     dt = 1.0 / RATE
     track: list[tuple[float, np.ndarray]] = []
     pending: list[tuple[int, float, np.ndarray]] = []

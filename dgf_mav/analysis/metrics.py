@@ -19,6 +19,7 @@ from dgf_mav.mission.scenario import scene_for
 
 WARMUP_S = 10.0  # spawn spacing (2.5 m) is below the lattice spacing; judge after the swarm forms
 DENSE_MAX = 96
+CLEARANCE_BAND = 2.0  # m either side of a wall in which a UAV's clearance to the solid parts is tracked
 
 
 def target_radius(mission: Mission, per_target: int) -> float:
@@ -53,6 +54,7 @@ class MetricsAccumulator:
         self.pushed_back = 0
         self.min_pair = math.inf
         self.min_pair_all = math.inf
+        self.min_wall_clearance = math.inf  # m, a UAV's edge to the nearest solid piece (near a wall)
         self.max_occupancy = 0
         self.steps = 0
         self.t = 0.0
@@ -156,9 +158,13 @@ class MetricsAccumulator:
             self.min_pair = min(self.min_pair, dmin)
 
     def _wall_contact(self, q: np.ndarray, s: np.ndarray) -> None:
-        """A UAV whose centre comes within half its width of a solid piece touches the wall."""
+        """A UAV whose centre comes within half its width of a solid piece touches the wall.
+
+        Also keeps the closest approach of a UAV's edge to a solid piece while it is within
+        ``CLEARANCE_BAND`` of a wall: the margin a flight had at the holes, which shows a near
+        miss long before a run turns into a contact."""
         half = self.width / 2
-        near = np.flatnonzero((np.abs(s) < half).any(axis=1))
+        near = np.flatnonzero((np.abs(s) < max(half, CLEARANCE_BAND)).any(axis=1))
         touching = np.zeros(self.n, dtype=bool)
         if near.size and len(self._seg_len):
             rel = q[near][:, None, :] - self._seg_a[None]
@@ -166,6 +172,7 @@ class MetricsAccumulator:
             proj = self._seg_a[None] + tt[..., None] * self._seg_t[None]
             dist = np.linalg.norm(proj - q[near][:, None, :], axis=2).min(axis=1)
             touching[near[dist < half]] = True
+            self.min_wall_clearance = min(self.min_wall_clearance, float(dist.min()) - half)
         onset = touching & ~self._touching
         if onset.any():
             self.wall_crashes += int(onset.sum())
@@ -198,6 +205,8 @@ class MetricsAccumulator:
             "passage_time_s": passage,
             "min_pair_distance_m": None if math.isinf(self.min_pair) else round(self.min_pair, 4),
             "min_pair_distance_all_m": None if math.isinf(self.min_pair_all) else round(self.min_pair_all, 4),
+            "min_wall_clearance_m": None if math.isinf(self.min_wall_clearance)
+            else round(self.min_wall_clearance, 4),
             "collisions": len(self.collision_pairs),
             "wall_crashes": self.wall_crashes,
             "max_hole_occupancy": self.max_occupancy,

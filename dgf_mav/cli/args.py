@@ -10,7 +10,7 @@ import math
 from datetime import datetime, timezone
 from pathlib import Path
 
-__all__ = ["add_common", "default_out_dir", "positive_float", "positive_int"]
+__all__ = ["add_common", "default_out_dir", "fraction", "milliseconds", "positive_float", "positive_int"]
 
 
 def positive_int(text: str) -> int:
@@ -30,6 +30,28 @@ def positive_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
     if not value > 0 or math.isinf(value):
         raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def fraction(text: str) -> float:
+    """A probability such as a loss rate: 0 <= p < 1 (1 would lose everything)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1), got {text}")
+    return value
+
+
+def milliseconds(text: str) -> float:
+    """A delay in ms, 0-1000: longer is no longer a link but an outage."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of milliseconds, got {text!r}") from None
+    if not 0.0 <= value <= 1000.0:
+        raise argparse.ArgumentTypeError(f"must be within 0-1000 ms, got {text}")
     return value
 
 

@@ -60,10 +60,17 @@ def summary_lines(metrics: dict[str, Any]) -> list[str]:
         f"  per hole: {per_hole or '-'}   in target region: {metrics.get('in_target', '-')}",
         f"  min pair distance (after 10 s): {mp if mp is not None else '-'} m   collisions: "
         f"{metrics.get('collisions')}   wall crashes: {metrics.get('wall_crashes')}   "
-        f"max hole occupancy: {metrics.get('max_hole_occupancy')}",
+        f"max hole occupancy: {metrics.get('max_hole_occupancy')}"
+        + (f"   wall clearance: {wc} m" if (wc := metrics.get("min_wall_clearance_m")) is not None else ""),
         f"  simulated {metrics.get('sim_time_s')} s in {metrics.get('steps')} steps, "
         f"wall time {metrics.get('wall_time_s')} s",
     ]
+    vehicle = metrics.get("vehicle")
+    if isinstance(vehicle, dict):
+        lines.append(
+            f"  vehicles: {vehicle.get('response')} response, {vehicle.get('predictor')} predictor, telemetry "
+            f"{1000 * (vehicle.get('telemetry_age_s') or 0):.0f} ms old, loss {vehicle.get('loss')}"
+        )
     loop = metrics.get("loop")
     if isinstance(loop, dict):
         lines.append(

@@ -19,19 +19,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from dgf_mav.cli.args import add_common, default_out_dir, positive_float, positive_int
+from dgf_mav.cli.args import add_common, default_out_dir, fraction, positive_float, positive_int
 from dgf_mav.cli.view import FanOut, add_view_flags, attach_view, live_view, view_access
 from dgf_mav.errors import InputError, LinkError
 from dgf_mav.flight.flight import Flight, FlightOptions
 from dgf_mav.link.codec import SigningConfig
 from dgf_mav.link.urls import Endpoint, parse_urls, share
-
-
-def _fraction(text: str) -> float:
-    value = float(text)
-    if not 0.0 <= value < 1.0:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1), got {text}")
-    return value
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -76,7 +69,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     gcs.add_argument("--forward-writable", action="store_true",
                      help="also pass what the ground station sends on to the vehicles (a second commander!)")
     mock = p.add_argument_group("embedded mock swarm (only without --connect)")
-    mock.add_argument("--mock-loss", type=_fraction, default=0.0, metavar="P", help="datagram loss, both ways")
+    mock.add_argument("--mock-loss", type=fraction, default=0.0, metavar="P", help="datagram loss, both ways")
     mock.add_argument("--mock-profile", metavar="PROFILE[,PROFILE...]",
                       help="velocity response the mock imitates: px4_sih, ardupilot_copter, ideal (first-order "
                       "0.2 s) or a profile YAML; default: each personality's identified profile")

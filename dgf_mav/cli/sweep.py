@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from dgf_mav.cli.args import add_common, default_out_dir, positive_float, positive_int
+from dgf_mav.cli.sim import add_vehicle_args, vehicle_options
 from dgf_mav.errors import InputError
 
 
@@ -28,6 +29,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on an existing Dask cluster instead")
     p.add_argument("--records", action="store_true", help="keep every run's record under OUT/runs/")
     p.add_argument("--out", type=Path, help="output directory (default runs/sweep-<mission>-<UTC time>/)")
+    add_vehicle_args(p)
     add_common(p)
     p.set_defaults(func=run_sweep)
 
@@ -55,7 +57,8 @@ def run_sweep(args: argparse.Namespace) -> int:
     try:
         with reporter:
             result = sweep(mission, grid, out, algo=args.algo, duration=args.duration, workers=min(workers, total),
-                           scheduler=args.scheduler, keep_records=args.records, on_done=reporter.update)
+                           scheduler=args.scheduler, keep_records=args.records, on_done=reporter.update,
+                           sim_options=vehicle_options(args))
     except OSError as err:
         raise InputError(f"--out {out}: {err.strerror or err}") from None
     ok = sum(1 for r in result.rows if r.get("success"))

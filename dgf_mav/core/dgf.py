@@ -397,4 +397,9 @@ class Controller:
         z = q - target
         pull = z / np.sqrt(1.0 + np.einsum("ij,ij->i", z, z))[:, None]
         ref = self._lane_vel if self.pipelined else 0.0  # a lane slot is a moving γ agent
-        return -(params.c_gamma * gain)[:, None] * pull - params.c_gamma_damping * (p - ref)
+        u = -(params.c_gamma * gain)[:, None] * pull - params.c_gamma_damping * (p - ref)
+        if self.pipelined and passing.size:
+            early = passing[~crossed]
+            if early.size:
+                u[early] = self.pipeline.onto_axis(q[early], p[early], self.pass_hole[early], u[early])
+        return u

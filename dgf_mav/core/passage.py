@@ -34,6 +34,11 @@ from dgf_mav.core.obstacles import IN_HOLE_DEPTH, Scene
 
 __all__ = ["LaneConfig", "Pipeline", "predicted_clearance"]
 
+# A passer's pull onto its hole's axis before the wall (Pipeline.onto_axis): ω = 1 rad/s, ζ = 1.
+AXIS_KP = 1.0  # 1/s²
+AXIS_KD = 2.0  # 1/s
+AXIS_ACCEL_MAX = 2.0  # m/s², at most what the σ1 pull itself gives at pass_gain 2
+
 
 
 @dataclass(frozen=True)
@@ -188,6 +193,22 @@ class Pipeline:
         enough ahead that σ1 keeps it at cruise speed through the opening."""
         depth = np.maximum(-s_w - self.cfg.lane_start, -(aim_beyond + self.cfg.exit_clearance))
         return self.center[holes] - self.normal[holes] * depth[:, None]
+
+    def onto_axis(self, q: np.ndarray, p: np.ndarray, holes: np.ndarray, u_gamma: np.ndarray) -> np.ndarray:
+        """A passer's γ with its lateral part (across the hole's axis) replaced by a critically
+        damped pull onto the axis.
+
+        The σ1 pull toward an aim a few metres ahead gives the lateral motion a natural
+        frequency of ~0.45 rad/s at ζ ≈ 0.6: a passer granted near the edge of the opening and
+        drifting across it overshoots the axis by about its lateral speed times a second, which
+        on a vehicle with PX4's sluggish response put it into the far edge of a 3.6 m hole. A PD
+        with ω = 1 rad/s, ζ = 1 settles within the last ten metres without overshoot."""
+        t = self.tangent[holes]
+        e = np.einsum("ij,ij->i", q - self.center[holes], t)
+        v = np.einsum("ij,ij->i", p, t)
+        now = np.einsum("ij,ij->i", u_gamma, t)
+        want = np.clip(-(AXIS_KP * e + AXIS_KD * v), -AXIS_ACCEL_MAX, AXIS_ACCEL_MAX)
+        return u_gamma + (want - now)[:, None] * t
 
     def aligned(self, h: int, q: np.ndarray) -> bool:
         """Whether a UAV at ``q`` is in front of the opening (within its half-width of the axis).

@@ -217,6 +217,11 @@ class Flight:
         self.event(kind, **data)
 
     # ---- the flight --------------------------------------------------------------------------
+    @property
+    def game_started(self) -> bool:
+        """Whether the DGF phase was ever entered (it stays true through hold and landing)."""
+        return self._dgf_start is not None
+
     async def run(self) -> dict[str, Any]:
         loop = asyncio.get_running_loop()
         previous_handler = loop.get_exception_handler()

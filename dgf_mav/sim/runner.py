@@ -1,7 +1,9 @@
-"""Headless simulation: the core on ideal double integrators, as in the paper.
+"""Headless simulation: the core on ideal double integrators, as in the paper, or on vehicles
+with a real autopilot's identified response behind a modelled link (``vehicle=``, see
+:mod:`dgf_mav.sim.vehicles`).
 
-``q += p·dt + ½u·dt²; p += u·dt`` (semi-implicit), with the mission's speed and acceleration
-limits applied as a vehicle would. A run ends by the same rule as a flight
+Ideal: ``q += p·dt + ½u·dt²; p += u·dt`` (semi-implicit), with the mission's speed and
+acceleration limits applied as a vehicle would. A run ends by the same rule as a flight
 (:class:`~dgf_mav.analysis.settle.SettleRule`): at ``duration`` or ``settle_s`` after every UAV
 is through. Any :class:`~dgf_mav.core.interface.SwarmController` can be run (``controller=``).
 """
@@ -12,15 +14,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from dgf_mav.analysis.metrics import MetricsAccumulator
 from dgf_mav.analysis.settle import SettleRule, crash_record_events
 from dgf_mav.core.interface import ControllerFactory, SwarmController, resolve_controller
-from dgf_mav.core.vectors import clamp_norm
 from dgf_mav.mission import Mission
 from dgf_mav.record import RecordWriter
 from dgf_mav.mission.scenario import initial_positions, make_controller
+from dgf_mav.sim.vehicles import IdealSwarm, LinkModel, ResponseSwarm
 
 __all__ = ["ProgressFn", "run_sim"]
 
@@ -38,9 +38,14 @@ def run_sim(
     progress: ProgressFn | None = None,
     settle_s: float = 10.0,
     controller: SwarmController | ControllerFactory | None = None,
+    vehicle: str | None = None,
+    link: LinkModel = LinkModel(),
+    predictor: str = "model",
 ) -> dict[str, Any]:
     """Run one simulation and return its metrics (the metrics.json dict). ``controller``: an
-    object or a factory ``(mission, n)``; default the mission's DGF (or ``algo``)."""
+    object or a factory ``(mission, n)``; default the mission's DGF (or ``algo``). ``vehicle``:
+    a response profile (``px4_sih``, ``ardupilot_copter``, a file, ``ideal``) flown through
+    the flight's control cycle and ``link``; ``None`` is the paper's double integrators."""
     started = time.perf_counter()
     if n is not None and n != mission.swarm.count:
         mission = mission.with_overrides(**{"swarm.count": n})
@@ -53,9 +58,12 @@ def run_sim(
     dt = mission.control.dt
     horizon = mission.control.duration_s if duration is None else duration
     steps = int(round(horizon / dt))
-    max_speed, max_accel = mission.control.max_speed, mission.control.max_accel
-    q = initial_positions(mission)
-    p = np.zeros_like(q)
+    q0 = initial_positions(mission)
+    if vehicle is None:
+        swarm: IdealSwarm | ResponseSwarm = IdealSwarm(mission, ctrl, q0)
+    else:
+        swarm = ResponseSwarm(mission, ctrl, q0, vehicle=vehicle, link=link, predictor=predictor,
+                              seed=mission.swarm.spawn.seed)
     metrics = MetricsAccumulator(mission, count)
     record = RecordWriter(out_dir, mission, count, hole_names=ctrl.hole_names) if out_dir is not None else None
     altitude = mission.swarm.altitude
@@ -65,8 +73,9 @@ def run_sim(
     try:
         for k in range(steps + 1):
             t = k * dt
-            out = ctrl.step(q, p, t)
-            metrics.update(t, q)
+            out = swarm.control(t)
+            q, p = swarm.q, swarm.p
+            metrics.update(t, q, p=p)
             if record is not None:
                 record.append(t, q, p, altitude, out.state, out.hole, out.through, out.u_alpha, out.u_beta,
                               out.u_gamma)
@@ -76,11 +85,14 @@ def run_sim(
                 progress(t, horizon, int(out.through.sum()), count)
             if settle.update(t, out.through) is not None:
                 break
-            u = clamp_norm(out.u, max_accel)
-            q = q + p * dt + 0.5 * u * dt * dt
-            p = clamp_norm(p + u * dt, max_speed)
+            swarm.advance()
+        extra: dict[str, Any] = {}
+        if isinstance(swarm, ResponseSwarm):
+            extra["vehicle"] = {"response": vehicle, "predictor": predictor, "telemetry_age_s": link.age,
+                                "uplink_s": link.uplink, "loss": link.loss,
+                                "telemetry_lost": swarm.telemetry_lost, "setpoints_lost": swarm.setpoints_lost}
         result = metrics.result(algo=algo, seed=mission.swarm.spawn.seed, mission=mission.name,
-                                dt=dt, wall_time_s=round(time.perf_counter() - started, 4))
+                                dt=dt, wall_time_s=round(time.perf_counter() - started, 4), **extra)
         if record is not None:
             for kind, data in crash_record_events(metrics):
                 record.event(kind=kind, **data)

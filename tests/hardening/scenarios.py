@@ -136,7 +136,7 @@ async def run_scenario(name: str, out_dir: Path, *, n: int = N, swarm_kwargs: di
             metrics = flight.result or {}
         finally:
             if side is not None:
-                if not side.done() and flight.phase != "dgf":
+                if not side.done() and not flight.game_started:
                     side.cancel()  # waiting for a flight moment that will not come
                 try:
                     extra = await asyncio.wait_for(side, 90) or {}

@@ -30,12 +30,14 @@ class SweepResult:
 
 def sweep(mission: Any, grid: Grid, out: Path, *, algo: str = "dgf", duration: float | None = None,
           workers: int = 1, scheduler: str | None = None, keep_records: bool = False,
-          on_done: Callable[[int, int, dict[str, Any]], None] | None = None) -> SweepResult:
-    """Run every grid point; rows come back in grid order whatever order runs finish in."""
+          on_done: Callable[[int, int, dict[str, Any]], None] | None = None,
+          sim_options: dict[str, Any] | None = None) -> SweepResult:
+    """Run every grid point; rows come back in grid order whatever order runs finish in.
+    ``sim_options``: further ``run_sim`` keywords for every run (``vehicle``, ``link``, ``predictor``)."""
     out.mkdir(parents=True, exist_ok=True)
     data = mission.model_dump(mode="json")
     points = grid.points
-    jobs = [(data, point, algo, duration, str(out / "runs" / f"{i:04d}") if keep_records else None)
+    jobs = [(data, point, algo, duration, str(out / "runs" / f"{i:04d}") if keep_records else None, sim_options)
             for i, point in enumerate(points)]
     rows: list[dict[str, Any] | None] = [None] * len(points)
     finished = 0

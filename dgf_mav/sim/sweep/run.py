@@ -17,7 +17,7 @@ from dgf_mav.errors import InputError
 
 
 def run_point(mission_data: dict[str, Any], point: dict[str, Any], algo: str, duration: float | None,
-              record_dir: str | None) -> dict[str, Any]:
+              record_dir: str | None, sim_options: dict[str, Any] | None = None) -> dict[str, Any]:
     """One simulation; never raises (workers must come back with a row)."""
     started = time.perf_counter()
     row: dict[str, Any] = dict(point)
@@ -29,7 +29,8 @@ def run_point(mission_data: dict[str, Any], point: dict[str, Any], algo: str, du
         overrides = {k: v for k, v in point.items() if k != "seed"}
         if overrides:
             mission = mission.with_overrides(**overrides)
-        metrics = run_sim(mission, algo=algo, seed=int(point["seed"]), duration=duration, out_dir=record_dir)
+        metrics = run_sim(mission, algo=algo, seed=int(point["seed"]), duration=duration, out_dir=record_dir,
+                          **(sim_options or {}))
         row.update(metrics)
         row["error"] = None
     except BaseException as err:  # noqa: BLE001 - a worker must always return its row

@@ -1,0 +1,160 @@
+"""The swarms a headless run flies: ideal double integrators (the paper's), or vehicles with a
+real autopilot's identified velocity response driven through the flight's own control cycle.
+
+Why the second: the paper's integrators answer an acceleration at once, a PX4 or ArduCopter
+answers a velocity setpoint after a delay, at a fraction of the asked speed and with a slow
+tail (docs/response-model.md). What passes on the first can touch a wall on the second. Flying
+the mock in real time shows that too, but a minute per run; here the same predictor, guidance
+and vehicle physics run as fast as numpy allows, with telemetry age, uplink delay and packet
+loss, so a change can be judged on dozens of seeds before it meets a real autopilot.
+
+Both plants answer the same two calls: :meth:`control` (the core's step at mission time ``t``,
+on what the controller knows) and :meth:`advance` (one control period of true motion).
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from dgf_mav.core import StepOutput
+from dgf_mav.core.interface import SwarmController
+from dgf_mav.core.vectors import clamp_norm
+from dgf_mav.flight.cycle import ControlCycle, CycleInput
+from dgf_mav.flight.guidance import Guidance, Limits
+from dgf_mav.flight.predictor import bind_profiles, make_predictor
+from dgf_mav.mission import Mission
+from mock_autopilot.physics import AXIS_VELOCITY, SwarmPhysics
+from mock_autopilot.response import load_response
+
+__all__ = ["IdealSwarm", "LinkModel", "ResponseSwarm"]
+
+PHYSICS_RATE = 200.0  # Hz, as the mock steps its vehicles
+
+
+class IdealSwarm:
+    """Double integrators: ``q += p·dt + ½u·dt²; p += u·dt``, with the mission's limits."""
+
+    def __init__(self, mission: Mission, controller: SwarmController, q0: np.ndarray) -> None:
+        self.ctrl = controller
+        self.dt = mission.control.dt
+        self.max_speed, self.max_accel = mission.control.max_speed, mission.control.max_accel
+        self.q = q0.copy()
+        self.p = np.zeros_like(q0)
+        self._u = np.zeros_like(q0)
+
+    def control(self, t: float) -> StepOutput:
+        out = self.ctrl.step(self.q, self.p, t)
+        self._u = out.u
+        return out
+
+    def advance(self) -> None:
+        dt = self.dt
+        u = clamp_norm(self._u, self.max_accel)
+        self.q = self.q + self.p * dt + 0.5 * u * dt * dt
+        self.p = clamp_norm(self.p + u * dt, self.max_speed)
+
+
+@dataclass(frozen=True)
+class LinkModel:
+    """What the MAVLink link does to the loop: telemetry ``age`` when it reaches the ground,
+    ``uplink`` delay of a setpoint, independent loss of each telemetry sample and setpoint."""
+
+    age: float = 0.03
+    uplink: float = 0.01
+    loss: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.age <= 1.0 and 0.0 <= self.uplink <= 1.0):
+            raise ValueError("latencies must be within 0-1 s")
+        if not 0.0 <= self.loss < 1.0:
+            raise ValueError("loss must be within 0-1 (exclusive)")
+
+
+class ResponseSwarm:
+    """Vehicles hovering at the mission altitude over their spawn points, each answering
+    velocity setpoints with a response profile (``px4_sih``, ``ardupilot_copter``, a profile
+    file or ``ideal``), flown by the flight's predictor, guidance and control cycle."""
+
+    def __init__(self, mission: Mission, controller: SwarmController, q0: np.ndarray, *, vehicle: str,
+                 link: LinkModel = LinkModel(), predictor: str = "model", seed: int = 0) -> None:
+        n = len(q0)
+        c = mission.control
+        self.dt = c.dt
+        self.link = link
+        self.rng = np.random.default_rng(seed)
+        response = load_response(vehicle)  # ValueError names the shipped ones
+        pred = make_predictor(predictor, a_max=min(response.accel_max, c.max_accel),
+                              response=mission.vehicle.response)
+        bind_profiles(pred, ["ardupilot" if "ardu" in response.name else "px4"] * n)
+        guidance = Guidance(Limits(dt=c.dt, max_speed=c.max_speed, max_accel=c.max_accel,
+                                   altitude=mission.swarm.altitude, min_altitude=mission.safety.min_altitude,
+                                   max_altitude=mission.safety.max_altitude), response=pred)
+        self.cycle = ControlCycle(controller, pred, guidance, n)
+        self.phys = phys = SwarmPhysics(n, rate=PHYSICS_RATE)
+        for i in range(n):
+            phys.set_response(i, response)
+            phys.set_armed(i, True)
+        phys.time = 10.0  # long past spool-up: the swarm is airborne when the game starts
+        phys.armed_at[:] = 0.0
+        phys.landed[:] = False
+        phys.pos[:, :2] = q0
+        phys.pos[:, 2] = -mission.swarm.altitude
+        phys.axis_mode[:] = AXIS_VELOCITY
+        self._q0 = q0.copy()
+        self._substeps = max(1, int(round(self.dt * PHYSICS_RATE)))
+        keep = int(np.ceil((link.age + 2 * self.dt) * PHYSICS_RATE)) + 2
+        self._history: deque[tuple[float, np.ndarray, np.ndarray]] = deque(maxlen=keep)
+        self._history.append((0.0, phys.pos.copy(), phys.vel.copy()))
+        self._known = (phys.pos.copy(), phys.vel.copy(), np.zeros(n))  # what the ground last heard
+        self._pending: deque[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = deque()
+        self._t = 0.0
+        self.telemetry_lost = 0
+        self.setpoints_lost = 0
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.phys.pos[:, :2].copy()
+
+    @property
+    def p(self) -> np.ndarray:
+        return self.phys.vel[:, :2].copy()
+
+    def _telemetry(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per vehicle the newest sample at least ``age`` old, unless this one was lost."""
+        q, v, ts = self._known
+        for t_s, pos, vel in reversed(self._history):
+            if t_s <= t - self.link.age + 1e-9:
+                fresh = self.rng.random(len(ts)) >= self.link.loss
+                self.telemetry_lost += int(np.count_nonzero(~fresh))
+                q[fresh], v[fresh], ts[fresh] = pos[fresh], vel[fresh], t_s
+                break
+        return q.copy(), v.copy(), ts.copy()
+
+    def control(self, t: float) -> StepOutput:
+        self._t = t
+        n = len(self._q0)
+        ned, vel, sample_t = self._telemetry(t)
+        t_effect = t + self.link.uplink
+        everyone = np.ones(n, dtype=bool)
+        res = self.cycle.step(CycleInput(phase="dgf", paused=False, ned=ned, vel=vel, sample_t=sample_t,
+                                         t_effect=t_effect, t_game=t, active=everyone, in_flight=everyone,
+                                         anchor=self._q0, hold_at=self._q0))
+        self.cycle.sent(t_effect, res)
+        arrives = self.rng.random(n) >= self.link.loss
+        self.setpoints_lost += int(np.count_nonzero(~arrives))
+        self._pending.append((t_effect, res.v_sp, res.a_ff, arrives))
+        assert res.out is not None  # the DGF phase always runs the core
+        return res.out
+
+    def advance(self) -> None:
+        phys, step = self.phys, 1.0 / PHYSICS_RATE
+        for k in range(self._substeps):
+            now = self._t + k * step
+            while self._pending and self._pending[0][0] <= now + 1e-9:
+                _, v_sp, a_ff, ok = self._pending.popleft()
+                phys.vel_sp[ok] = v_sp[ok]
+                phys.acc_sp[ok] = a_ff[ok]
+            phys.step(step)
+            self._history.append((now + step, phys.pos.copy(), phys.vel.copy()))

@@ -1,0 +1,84 @@
+"""``dgf-mav sim --vehicle``: the core flown through the flight's predictor and guidance on the
+mock's physics with a real autopilot's identified response, a modelled link, no sockets.
+
+Deterministic (seeded loss, fixed steps), so these are exact regressions of behaviour that
+the real-time flights show only statistically."""
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dgf_mav.analysis.metrics import MetricsAccumulator
+from dgf_mav.mission import load_mission
+from dgf_mav.mission.scenario import make_controller
+from dgf_mav.sim import run_sim
+from dgf_mav.sim.vehicles import LinkModel, ResponseSwarm
+
+ROOT = Path(__file__).resolve().parents[1]
+TWO_HOLES = load_mission(ROOT / "missions" / "two_holes.yaml")
+
+
+def lone_uav_clearance(start: tuple[float, float]) -> tuple[int, float]:
+    """One UAV from ``start`` to the nearer hole on PX4's response: (passed, wall clearance m)."""
+    mission = TWO_HOLES.with_overrides(**{"swarm.count": 1})
+    swarm = ResponseSwarm(mission, make_controller(mission, n=1), np.array([start], dtype=float), vehicle="px4_sih")
+    metrics = MetricsAccumulator(mission, 1)
+    for k in range(1600):
+        t = k * mission.control.dt
+        swarm.control(t)
+        metrics.update(t, swarm.q)
+        swarm.advance()
+        if np.isfinite(metrics.through_time[0]) and t > metrics.through_time[0] + 3.0:
+            break
+    result = metrics.result()
+    return result["passed"], result["min_wall_clearance_m"]
+
+
+@pytest.mark.parametrize("start", [(0.0, 60.0), (10.0, 45.0), (0.0, -10.0)])
+def test_a_uav_arriving_diagonally_on_px4s_response_passes_through_the_middle_of_the_hole(start):
+    # A 2 m wide UAV in a 3.6 m hole has at most 0.8 m to either edge. The plain σ1 pull onto
+    # the axis left 0.50-0.62 m from these starts (it overshoots the axis on PX4's slow
+    # response; in swarms that became wall contacts); the passer's damped pull keeps 0.78-0.80.
+    passed, clearance = lone_uav_clearance(start)
+    assert passed == 1
+    assert clearance >= 0.7
+
+
+def test_the_paper_mission_on_px4s_response_and_a_30ms_link_succeeds_with_margin():
+    m = run_sim(TWO_HOLES, vehicle="px4_sih", link=LinkModel(age=0.03, uplink=0.01))
+    assert m["success"], m
+    assert m["min_pair_distance_m"] >= 4.2
+    assert m["min_wall_clearance_m"] >= 0.5
+    assert m["vehicle"]["response"] == "px4_sih" and m["vehicle"]["telemetry_age_s"] == 0.03
+
+
+def test_prediction_is_what_keeps_28_uavs_apart_on_px4s_response():
+    mission = TWO_HOLES.with_overrides(**{"swarm.count": 28})
+    link = LinkModel(age=0.03, uplink=0.01)
+    predicted = run_sim(mission, vehicle="px4_sih", link=link, predictor="model")
+    blind = run_sim(mission, vehicle="px4_sih", link=link, predictor="none")
+    assert predicted["success"] and predicted["min_pair_distance_m"] >= 4.0, predicted
+    assert blind["min_pair_distance_m"] < 3.5, blind  # measured 2.44 m: the lag alone halves the margin
+
+
+def test_loss_is_applied_and_counted_each_way():
+    m = run_sim(TWO_HOLES, vehicle="ardupilot_copter", link=LinkModel(loss=0.2), duration=20.0)
+    v = m["vehicle"]
+    cycles = 20.0 / TWO_HOLES.control.dt * TWO_HOLES.swarm.count
+    assert 0.15 < v["telemetry_lost"] / cycles < 0.25
+    assert 0.15 < v["setpoints_lost"] / cycles < 0.25
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--vehicle", "no_such_profile"], "--vehicle: response profile 'no_such_profile'"),
+    (["--vehicle", "px4_sih", "--telemetry-age", "5000"], "--telemetry-age: must be within 0-1000 ms"),
+    (["--vehicle", "px4_sih", "--loss", "1"], "--loss: must be in [0, 1)"),
+])
+def test_bad_vehicle_options_are_one_line_and_exit_2(args, needle, tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "dgf_mav.cli", "sim", str(ROOT / "missions" / "two_holes.yaml"),
+                           "--out", str(tmp_path / "r"), *args], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert needle in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) <= 2  # argparse's usage line + the error

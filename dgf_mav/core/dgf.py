@@ -39,7 +39,7 @@ from dgf_mav.core.flocking import (
 from dgf_mav.core.games import passage_round
 from dgf_mav.core.obstacles import Scene
 from dgf_mav.core.params import MODES, GameParams, MotionState, StepOutput
-from dgf_mav.core.passage import Pipeline
+from dgf_mav.core.passage import AxisTracker, Pipeline
 
 __all__ = ["Controller", "GameParams", "MotionState", "StepOutput"]  # the last three re-exported
 
@@ -92,6 +92,8 @@ class Controller:
         self.pipelined = game.mode == "pipelined"
         self.pipeline = Pipeline(scene, flocking, game.lane_config(flocking), self._aim.reshape(-1, 2),
                                  self._clear_aim)
+        self._axis = AxisTracker(n)
+        self._t = 0.0
         self._lane_target = np.full((n, 2), np.nan)
         self._lane_vel = np.zeros((n, 2))  # velocity of each lane member's slot (moving γ agent)
         self._movable = np.ones(n, dtype=bool)  # not yet re-assigned by re-balancing
@@ -115,6 +117,7 @@ class Controller:
         events: list[dict] = []
         s = self.scene.signed_distance(q)
         self._s_now = s
+        self._t = t
         update_crossings(self, q, s, t, events)
         if self.algo == "dgf":
             self._first_level(q, s, active, t, events)
@@ -400,6 +403,11 @@ class Controller:
         u = -(params.c_gamma * gain)[:, None] * pull - params.c_gamma_damping * (p - ref)
         if self.pipelined and passing.size:
             early = passing[~crossed]
+            holes = self.pass_hole[early]
+            e, v = self.pipeline.lateral(q[early], p[early], holes)
+            bias = self._axis.update(early, e, v, self._t)
             if early.size:
-                u[early] = self.pipeline.onto_axis(q[early], p[early], self.pass_hole[early], u[early])
+                u[early] = self.pipeline.onto_axis(q[early], p[early], holes, u[early], v_bias=bias)
+        elif self.pipelined:
+            self._axis.update(np.empty(0, dtype=np.intp), np.empty(0), np.empty(0), self._t)
         return u

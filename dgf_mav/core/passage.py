@@ -32,7 +32,7 @@ import numpy as np
 from dgf_mav.core.flocking import FlockingParams, row_norm
 from dgf_mav.core.obstacles import IN_HOLE_DEPTH, Scene
 
-__all__ = ["LaneConfig", "Pipeline", "predicted_clearance"]
+__all__ = ["AxisTracker", "LaneConfig", "Pipeline", "predicted_clearance"]
 
 # A passer's pull onto its hole's axis before the wall (Pipeline.onto_axis): ω = 1 rad/s, ζ = 1.
 AXIS_KP = 1.0  # 1/s²
@@ -194,7 +194,8 @@ class Pipeline:
         depth = np.maximum(-s_w - self.cfg.lane_start, -(aim_beyond + self.cfg.exit_clearance))
         return self.center[holes] - self.normal[holes] * depth[:, None]
 
-    def onto_axis(self, q: np.ndarray, p: np.ndarray, holes: np.ndarray, u_gamma: np.ndarray) -> np.ndarray:
+    def onto_axis(self, q: np.ndarray, p: np.ndarray, holes: np.ndarray, u_gamma: np.ndarray,
+                  v_bias: np.ndarray | None = None) -> np.ndarray:
         """A passer's γ with its lateral part (across the hole's axis) replaced by a critically
         damped pull onto the axis.
 
@@ -202,13 +203,23 @@ class Pipeline:
         frequency of ~0.45 rad/s at ζ ≈ 0.6: a passer granted near the edge of the opening and
         drifting across it overshoots the axis by about its lateral speed times a second, which
         on a vehicle with PX4's sluggish response put it into the far edge of a 3.6 m hole. A PD
-        with ω = 1 rad/s, ζ = 1 settles within the last ten metres without overshoot."""
+        with ω = 1 rad/s, ζ = 1 settles within the last ten metres without overshoot.
+
+        ``v_bias``: per passer, how much its reported lateral velocity exceeds the motion of its
+        reported position (:class:`AxisTracker`); taken off before the damping term."""
         t = self.tangent[holes]
         e = np.einsum("ij,ij->i", q - self.center[holes], t)
         v = np.einsum("ij,ij->i", p, t)
+        if v_bias is not None:
+            v = v - v_bias
         now = np.einsum("ij,ij->i", u_gamma, t)
         want = np.clip(-(AXIS_KP * e + AXIS_KD * v), -AXIS_ACCEL_MAX, AXIS_ACCEL_MAX)
         return u_gamma + (want - now)[:, None] * t
+
+    def lateral(self, q: np.ndarray, p: np.ndarray, holes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(offset from the axis, velocity across it) of UAVs at ``q`` moving at ``p``."""
+        t = self.tangent[holes]
+        return np.einsum("ij,ij->i", q - self.center[holes], t), np.einsum("ij,ij->i", p, t)
 
     def aligned(self, h: int, q: np.ndarray) -> bool:
         """Whether a UAV at ``q`` is in front of the opening (within its half-width of the axis).
@@ -277,3 +288,43 @@ class Pipeline:
         if extra[k] >= (diff - 1) * self.cfg.lane_spacing:
             return None
         return int(tail[k]), int(short_h)
+
+
+class AxisTracker:
+    """Per UAV, the bias of its reported lateral velocity against the motion of its reported
+    position while it passes a hole.
+
+    Why: a vehicle's estimator can report a velocity that its own position does not follow
+    for seconds (PX4 SIH's EKF: 0.3 m/s std across the axis, 0.55 m/s measured at a crossing).
+    The axis pull's damping then cancels the position error it should correct: with a bias b
+    the passer settles 2·b off the axis (0.6 m of the 0.8 m a 2 m UAV has in a 3.6 m hole, a
+    wall contact on truth). The position, corrected by GNSS, is the better witness over
+    seconds; a slow low-pass of (reported − position-derived) velocity finds b and the pull
+    damps the motion that really happens. On exact states b stays 0."""
+
+    def __init__(self, n: int, tau: float = 1.0) -> None:
+        self.tau = tau
+        self.bias = np.zeros(n)
+        self._prev_e = np.full(n, np.nan)
+        self._prev_v = np.zeros(n)
+        self._prev_t = np.full(n, np.nan)
+
+    def update(self, idx: np.ndarray, e: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """The bias of UAVs ``idx`` (lateral offsets ``e``, reported velocities ``v``) at ``t``;
+        everyone else is forgotten, so a new passer starts from no bias."""
+        keep = np.zeros(len(self.bias), dtype=bool)
+        keep[idx] = True
+        self.bias[~keep] = 0.0
+        self._prev_e[~keep] = np.nan
+        dt = t - self._prev_t[idx]
+        ok = np.isfinite(self._prev_e[idx]) & (dt > 1e-3) & (dt < 0.5)
+        if ok.any():
+            rows = idx[ok]
+            moved = (e[ok] - self._prev_e[rows]) / dt[ok]
+            reported = 0.5 * (v[ok] + self._prev_v[rows])  # over the same interval
+            k = np.minimum(dt[ok] / self.tau, 1.0)
+            self.bias[rows] += (reported - moved - self.bias[rows]) * k
+        self._prev_e[idx] = e
+        self._prev_v[idx] = v
+        self._prev_t[idx] = t
+        return self.bias[idx]

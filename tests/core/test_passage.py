@@ -174,3 +174,26 @@ def test_paper_mode_never_grants_before_the_previous_passer_crossed():
     for seq in by_hole.values():
         for a, b in pairwise(seq):
             assert b["t"] >= crosses[a["uav"]]
+
+
+@pytest.mark.parametrize("bias", [0.0, 0.3, -0.3, 0.5])
+def test_a_passer_whose_reported_velocity_is_biased_still_crosses_on_the_axis(bias):
+    # PX4 SIH's EKF reported 0.3-0.55 m/s across the axis that its position did not follow;
+    # damping that reported velocity settled the passer 2·bias off the axis (0.6 m of its
+    # 0.8 m margin; 0.17 m at 0.3 m/s and 0.33 m at 0.5 m/s here, where the σ1 pull helps).
+    # The bias is found from the position and taken off: within millimetres of the axis.
+    scene = one_hole_scene()
+    c = controller(scene, 1)
+    q, p = np.array([[20.0, 1.0]]), np.array([[3.0, 0.0]])
+    tangent = np.array([0.0, 1.0])
+    dt, at_wall = 0.05, None
+    for k in range(800):
+        out = c.step(q, p + bias * tangent, k * dt)  # what the estimator reports
+        u = clamp_norm(out.u, 8.0)
+        q_next = q + p * dt + 0.5 * u * dt * dt
+        p = clamp_norm(p + u * dt, 5.0)
+        if q[0, 0] < 50.0 <= q_next[0, 0]:
+            at_wall = float(q_next[0, 1])
+        q = q_next
+    assert at_wall is not None
+    assert abs(at_wall) < 0.08, at_wall

@@ -21,7 +21,7 @@ from dgf_mav.mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "missions" / "two_holes.yaml"
-SCALE = 2.0
+SCALE = 4.0
 
 
 class Recorder:

@@ -37,7 +37,7 @@ class Fly:
     def __init__(self, out: Path, *extra: str) -> None:
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "dgf_mav.cli", "fly", str(MISSIONS / "two_holes.yaml"), "--n", str(N),
-             "--time-scale", "2", "--view", "127.0.0.1:0", "--out", str(out), "--quiet", *extra],
+             "--time-scale", "4", "--view", "127.0.0.1:0", "--out", str(out), "--quiet", *extra],
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
             env=dict(os.environ, PYTHONUNBUFFERED="1"))
         self.lines: queue.Queue[str] = queue.Queue()

@@ -56,6 +56,7 @@ def test_n28_succeeds_with_loss_and_delay(tmp_path) -> None:
     assert m["loop"]["telemetry_age_ms_p50"] > 30  # the condition really was this stale
 
 
+@pytest.mark.long  # the same claim runs deterministically in tests/test_sim_vehicles.py in seconds
 def test_n28_fails_without_prediction_at_30ms(tmp_path) -> None:
     out = tmp_path / "run"
     res = dgf_mav("fly", str(MISSIONS / "two_holes_n28.yaml"), "--time-scale", str(SCALE), "--mock-delay", "30",

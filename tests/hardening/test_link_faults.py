@@ -51,6 +51,7 @@ async def test_sysid_collision_is_refused_before_anything_flies(tmp_path) -> Non
     assert o.safe_stop
 
 
+@pytest.mark.long
 @pytest.mark.xfail(reason="flaky flight outcome: 0 or 5 collisions when the intruder joins mid-flight; the "
                    "intruder is never mixed in either way (open)", strict=False)
 async def test_second_autopilot_on_one_url_is_counted_never_mixed_in(tmp_path) -> None:

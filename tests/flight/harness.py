@@ -125,6 +125,8 @@ class GcsWatch:
     async def modes_after(self, flight: Flight, timeout: float) -> dict[int, Mode]:
         """Wait (bounded) until every vehicle the flight armed reports Hold; the modes seen."""
         armed = {s.target[0] for s in flight.sessions if s.target and flight.roster.in_flight[s.index]}
+        if not armed:
+            return {}  # ended before arming: nothing to hold
         deadline = time.monotonic() + timeout
         self.modes.clear()
         while time.monotonic() < deadline:

@@ -65,6 +65,7 @@ async def test_abort_leaves_every_ardupilot_vehicle_braked_in_hold(tmp_path) -> 
     assert all(s.mode in (BRAKE, LOITER) and s.armed and not s.landed for s in states), states
 
 
+@pytest.mark.long  # CI budget: each dialect flies on its own above and on real SITL (tests/sitl)
 async def test_mixed_px4_and_ardupilot_swarm_flies_two_holes(tmp_path) -> None:
     """Each vehicle gets its own dialect from its heartbeat; one loop flies them all. (Dialect
     handling on a known response; the identified responses are flown on real SITL in tests/sitl.)"""

@@ -40,6 +40,7 @@ def _events(path: Path) -> list[dict]:
     return out
 
 
+@pytest.mark.long  # CI budget: real ArduCopter SITL on one port runs in tests/sitl/test_ardupilot_shared.py
 @pytest.mark.timeout(200)
 def test_three_vehicles_on_one_port_are_flown_and_held_each_by_its_sysid(tmp_path: Path) -> None:
     base = free_udp_block(4)

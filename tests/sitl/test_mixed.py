@@ -95,7 +95,7 @@ def test_operator_abort_leaves_every_real_vehicle_holding(tmp_path: Path, sitl_s
     proc = start_fly(str(MISSION), "--connect", swarm.url, *READY, "--out", str(rec), "--quiet")
     try:
         wait_for_event(rec, "start", 240, proc)
-        time.sleep(6.0)  # moving at speed when the operator stops it
+        time.sleep(4.0)  # moving at speed when the operator stops it
         proc.send_signal(signal.SIGINT)  # the operator's Ctrl-C: safe stop
         out, _ = proc.communicate(timeout=60)  # bounded: Hold acknowledged by all, record closed
     finally:

@@ -179,18 +179,25 @@ class MetricsAccumulator:
             self.crash_events.extend({"t": self.t, "uav": int(i), "kind": "contact"} for i in np.flatnonzero(onset))
         self._touching = touching
 
+    def in_target(self) -> np.ndarray:
+        """Per vehicle: through a hole of the last wall and, at its last sample, inside the
+        target region of that hole (radius growing with how many went through it)."""
+        passed_ok = (self.stage >= self.walls) & (self.last_hole >= 0)
+        in_target = np.zeros(self.n, dtype=bool)
+        for h in self.scene.walls[-1].holes:
+            sel = passed_ok & (self.last_hole == h)
+            if sel.any():
+                radius = target_radius(self.mission, int(sel.sum()))
+                in_target[sel] = np.linalg.norm(self._last_q[sel] - self.scene.targets[h], axis=1) <= radius
+        return in_target
+
     def result(self, **extra: Any) -> dict[str, Any]:
         through = self.stage >= self.walls
         passed_ok = through & (self.last_hole >= 0)
         names = self.scene.hole_names
         final_holes = [h for h in self.scene.walls[-1].holes]
         per_hole = {names[h]: int(np.count_nonzero(passed_ok & (self.last_hole == h))) for h in final_holes}
-        in_target = np.zeros(self.n, dtype=bool)
-        for h in final_holes:
-            sel = passed_ok & (self.last_hole == h)
-            if sel.any():
-                radius = target_radius(self.mission, int(sel.sum()))
-                in_target[sel] = np.linalg.norm(self._last_q[sel] - self.scene.targets[h], axis=1) <= radius
+        in_target = self.in_target()
         passed = int(passed_ok.sum())
         all_through = passed == self.n
         passage = round(float(np.nanmax(self.through_time)), 4) if all_through and self.n else None

@@ -394,7 +394,8 @@ class Flight:
         # solid wall is past the wall but not through a hole, so the end and its reason follow
         # the metrics' crossing judgement (positions against the openings).
         m = self.metrics
-        why = self.settle.update(t, out.through & (m.stage >= m.walls), active, self.mission.control.duration_s)
+        why = self.settle.update(t, out.through & (m.stage >= m.walls), active, self.mission.control.duration_s,
+                                 gathered=m.in_target)
         if why == "all through" and (m.last_hole[active] < 0).any():
             why = f"all past the wall, {int((m.last_hole[active] < 0).sum())} through solid wall"
         if why is not None and not self._dgf_done.is_set():

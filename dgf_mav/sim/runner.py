@@ -83,7 +83,7 @@ def run_sim(
                     record.event(**ev)
             if progress is not None and k % every == 0:
                 progress(t, horizon, int(out.through.sum()), count)
-            if settle.update(t, out.through) is not None:
+            if settle.update(t, out.through, gathered=metrics.in_target) is not None:
                 break
             swarm.advance()
         extra: dict[str, Any] = {}

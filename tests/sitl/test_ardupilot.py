@@ -14,8 +14,6 @@ SPEEDUP = 4
 
 @pytest.mark.sitl("ardupilot")
 @pytest.mark.timeout(420)
-@pytest.mark.xfail(reason="known gap (issues 9/12): real vehicles sometimes touch the wall beside a hole "
-                   "(truth); the flight still runs in CI and its figures are printed", strict=False)
 def test_ardupilot_n4_two_holes_sped_up(tmp_path: Path, sitl_swarms) -> None:
     sitl_swarms.release()
     rec = tmp_path / "rec"

@@ -72,9 +72,7 @@ def _land(ports: list[int], timeout: float = 90.0) -> None:
 
 
 @pytest.mark.sitl("px4", "ardupilot")
-@pytest.mark.long
-@pytest.mark.xfail(reason="known gap: the mixed real swarm has failed (7/8 through, 2 wall contacts; a PX4 vehicle "
-                   "left OFFBOARD) — see the SITL table in README", strict=False)
+@pytest.mark.long  # ~2 min of real time on top of the abort and kill -9 flights on the same swarm (CI budget)
 @pytest.mark.timeout(480)
 def test_mixed_4_px4_4_ardupilot_two_holes(tmp_path: Path, sitl_swarms) -> None:
     swarm = _swarm(sitl_swarms)

@@ -11,8 +11,6 @@ from tests.sitl.conftest import MISSIONS, assert_flight_succeeded, fly, metric_l
 
 @pytest.mark.sitl("px4")
 @pytest.mark.timeout(420)
-@pytest.mark.xfail(reason="known gap (issues 9/12): real vehicles sometimes touch the wall beside a hole "
-                   "(truth); the flight still runs in CI and its figures are printed", strict=False)
 def test_px4_n8_two_holes_flown_by_fly_px4(tmp_path: Path, sitl_swarms) -> None:
     sitl_swarms.release()  # fly starts its own swarm on 14540+i
     rec = tmp_path / "rec"

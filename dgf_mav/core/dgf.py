@@ -386,6 +386,14 @@ class Controller:
         if self.pipelined:
             lane = ~np.isnan(self._lane_target[:, 0])
             target[lane] = self._lane_target[lane]
+            # Released passers aim half a lattice spacing to alternate sides of their target:
+            # they leave a hole in single file on its axis, and a file drawn to one point on
+            # its own line is an equilibrium that real vehicles, flying it precisely, did not
+            # leave: it was squeezed from both ends to 3.2 m (ArduCopter SITL).
+            done = np.flatnonzero(self.through & (self.pass_hole < 0) & has & (self.grant_seq > 0))
+            if done.size:
+                side = np.where(self.grant_seq[done] % 2 == 1, 0.5, -0.5) * self.params.d
+                target[done] += self.pipeline.tangent[hole[done]] * side[:, None]
         passing = np.flatnonzero(self.pass_hole >= 0)
         if passing.size:
             ph = self.pass_hole[passing]

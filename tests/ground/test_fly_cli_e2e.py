@@ -44,8 +44,9 @@ def test_n8_embedded_default_succeeds_and_writes_the_record(tmp_path) -> None:
 def test_n28_succeeds_with_loss_and_delay(tmp_path) -> None:
     out = tmp_path / "run"
     # Latency compensation on a vehicle the predictor models exactly (the 0.2 s loop and the
-    # first-order predictor): N=28 on the identified PX4 response does not yet survive 10 % loss
-    # plus 30 ms (a known gap, see README "Results"); this pins what prediction buys.
+    # first-order predictor): this pins what prediction buys. On the identified PX4 response
+    # with the model predictor the same flight succeeded once so far (README "Results"); one
+    # run is not enough to make it the test.
     res = dgf_mav("fly", str(MISSIONS / "two_holes_n28.yaml"), "--time-scale", str(SCALE), "--mock-loss", "0.1",
                   "--mock-delay", "30", "--mock-profile", "ideal", "--predictor", "lag", "--out", str(out), "--quiet",
                   timeout=400)

@@ -23,11 +23,15 @@ def positive_int(text: str) -> int:
     return value
 
 
-def positive_float(text: str) -> float:
+def _number(text: str, what: str = "a number") -> float:
     try:
-        value = float(text)
+        return float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
+
+
+def positive_float(text: str) -> float:
+    value = _number(text)
     if not value > 0 or math.isinf(value):
         raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
     return value
@@ -35,10 +39,7 @@ def positive_float(text: str) -> float:
 
 def fraction(text: str) -> float:
     """A probability such as a loss rate: 0 <= p < 1 (1 would lose everything)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    value = _number(text)
     if not 0.0 <= value < 1.0:
         raise argparse.ArgumentTypeError(f"must be in [0, 1), got {text}")
     return value
@@ -46,10 +47,7 @@ def fraction(text: str) -> float:
 
 def milliseconds(text: str) -> float:
     """A delay in ms, 0-1000: longer is no longer a link but an outage."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number of milliseconds, got {text!r}") from None
+    value = _number(text, "a number of milliseconds")
     if not 0.0 <= value <= 1000.0:
         raise argparse.ArgumentTypeError(f"must be within 0-1000 ms, got {text}")
     return value

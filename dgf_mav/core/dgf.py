@@ -409,13 +409,11 @@ class Controller:
         pull = z / np.sqrt(1.0 + np.einsum("ij,ij->i", z, z))[:, None]
         ref = self._lane_vel if self.pipelined else 0.0  # a lane slot is a moving γ agent
         u = -(params.c_gamma * gain)[:, None] * pull - params.c_gamma_damping * (p - ref)
-        if self.pipelined and passing.size:
-            early = passing[~crossed]
+        if self.pipelined:  # passers before their wall: onto the axis (core.passage)
+            early = passing[~crossed] if passing.size else passing
             holes = self.pass_hole[early]
             e, v = self.pipeline.lateral(q[early], p[early], holes)
-            bias = self._axis.update(early, e, v, self._t)
+            v = v - self._axis.update(early, e, v, self._t)  # also forgets everyone else
             if early.size:
-                u[early] = self.pipeline.onto_axis(q[early], p[early], holes, u[early], v_bias=bias)
-        elif self.pipelined:
-            self._axis.update(np.empty(0, dtype=np.intp), np.empty(0), np.empty(0), self._t)
+                u[early] = self.pipeline.onto_axis(holes, e, v, u[early])
         return u

@@ -194,24 +194,17 @@ class Pipeline:
         depth = np.maximum(-s_w - self.cfg.lane_start, -(aim_beyond + self.cfg.exit_clearance))
         return self.center[holes] - self.normal[holes] * depth[:, None]
 
-    def onto_axis(self, q: np.ndarray, p: np.ndarray, holes: np.ndarray, u_gamma: np.ndarray,
-                  v_bias: np.ndarray | None = None) -> np.ndarray:
+    def onto_axis(self, holes: np.ndarray, e: np.ndarray, v: np.ndarray, u_gamma: np.ndarray) -> np.ndarray:
         """A passer's γ with its lateral part (across the hole's axis) replaced by a critically
-        damped pull onto the axis.
+        damped pull onto the axis; ``e``, ``v``: its offset from the axis and velocity across it
+        (:meth:`lateral`, the velocity less its :class:`AxisTracker` bias).
 
         The σ1 pull toward an aim a few metres ahead gives the lateral motion a natural
         frequency of ~0.45 rad/s at ζ ≈ 0.6: a passer granted near the edge of the opening and
         drifting across it overshoots the axis by about its lateral speed times a second, which
         on a vehicle with PX4's sluggish response put it into the far edge of a 3.6 m hole. A PD
-        with ω = 1 rad/s, ζ = 1 settles within the last ten metres without overshoot.
-
-        ``v_bias``: per passer, how much its reported lateral velocity exceeds the motion of its
-        reported position (:class:`AxisTracker`); taken off before the damping term."""
+        with ω = 1 rad/s, ζ = 1 settles within the last ten metres without overshoot."""
         t = self.tangent[holes]
-        e = np.einsum("ij,ij->i", q - self.center[holes], t)
-        v = np.einsum("ij,ij->i", p, t)
-        if v_bias is not None:
-            v = v - v_bias
         now = np.einsum("ij,ij->i", u_gamma, t)
         want = np.clip(-(AXIS_KP * e + AXIS_KD * v), -AXIS_ACCEL_MAX, AXIS_ACCEL_MAX)
         return u_gamma + (want - now)[:, None] * t

@@ -86,13 +86,8 @@ def run_sim(
             if settle.update(t, out.through, gathered=metrics.in_target) is not None:
                 break
             swarm.advance()
-        extra: dict[str, Any] = {}
-        if isinstance(swarm, ResponseSwarm):
-            extra["vehicle"] = {"response": vehicle, "predictor": predictor, "telemetry_age_s": link.age,
-                                "uplink_s": link.uplink, "loss": link.loss,
-                                "telemetry_lost": swarm.telemetry_lost, "setpoints_lost": swarm.setpoints_lost}
         result = metrics.result(algo=algo, seed=mission.swarm.spawn.seed, mission=mission.name,
-                                dt=dt, wall_time_s=round(time.perf_counter() - started, 4), **extra)
+                                dt=dt, wall_time_s=round(time.perf_counter() - started, 4), **swarm.summary())
         if record is not None:
             for kind, data in crash_record_events(metrics):
                 record.event(kind=kind, **data)

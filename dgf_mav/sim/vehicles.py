@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -24,6 +25,7 @@ from dgf_mav.core.vectors import clamp_norm
 from dgf_mav.flight.cycle import ControlCycle, CycleInput
 from dgf_mav.flight.guidance import Guidance, Limits
 from dgf_mav.flight.predictor import bind_profiles, make_predictor
+from dgf_mav.identify.profile import load_profile
 from dgf_mav.mission import Mission
 from mock_autopilot.physics import AXIS_VELOCITY, SwarmPhysics
 from mock_autopilot.response import load_response
@@ -48,6 +50,10 @@ class IdealSwarm:
         out = self.ctrl.step(self.q, self.p, t)
         self._u = out.u
         return out
+
+    def summary(self) -> dict[str, Any]:
+        """What metrics.json says about the vehicles: nothing, they are the paper's."""
+        return {}
 
     def advance(self) -> None:
         dt = self.dt
@@ -85,9 +91,12 @@ class ResponseSwarm:
         self.link = link
         self.rng = np.random.default_rng(seed)
         response = load_response(vehicle)  # ValueError names the shipped ones
+        self.vehicle, self.predictor_name = vehicle, predictor
         pred = make_predictor(predictor, a_max=min(response.accel_max, c.max_accel),
                               response=mission.vehicle.response)
-        bind_profiles(pred, ["ardupilot" if "ardu" in response.name else "px4"] * n)
+        # The predictor starts from the profile of the autopilot the vehicles run, as in a flight.
+        dialect = "px4" if vehicle == "ideal" else (load_profile(vehicle).autopilot or "px4")
+        bind_profiles(pred, [dialect] * n)
         guidance = Guidance(Limits(dt=c.dt, max_speed=c.max_speed, max_accel=c.max_accel,
                                    altitude=mission.swarm.altitude, min_altitude=mission.safety.min_altitude,
                                    max_altitude=mission.safety.max_altitude), response=pred)
@@ -147,6 +156,13 @@ class ResponseSwarm:
         self._pending.append((t_effect, res.v_sp, res.a_ff, arrives))
         assert res.out is not None  # the DGF phase always runs the core
         return res.out
+
+    def summary(self) -> dict[str, Any]:
+        """metrics.json's ``vehicle``: the response, the predictor and the link flown."""
+        link = self.link
+        return {"vehicle": {"response": self.vehicle, "predictor": self.predictor_name,
+                            "telemetry_age_s": link.age, "uplink_s": link.uplink, "loss": link.loss,
+                            "telemetry_lost": self.telemetry_lost, "setpoints_lost": self.setpoints_lost}}
 
     def advance(self) -> None:
         phys, step = self.phys, 1.0 / PHYSICS_RATE

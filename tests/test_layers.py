@@ -18,3 +18,10 @@ def test_import_contracts_are_kept() -> None:
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
     assert "0 broken" in proc.stdout
 
+
+
+def test_no_module_is_over_400_lines() -> None:
+    """One job per module: a module that grows past 400 lines is doing two (the layout rule)."""
+    long = {str(p.relative_to(ROOT)): n for pkg in ("dgf_mav", "mock_autopilot") for p in (ROOT / pkg).rglob("*.py")
+            if (n := len(p.read_text(encoding="utf-8").splitlines())) > 400}
+    assert not long, long

@@ -40,6 +40,7 @@ from dgf_mav.core.games import passage_round
 from dgf_mav.core.obstacles import Scene
 from dgf_mav.core.params import MODES, GameParams, MotionState, StepOutput
 from dgf_mav.core.passage import AxisTracker, Pipeline
+from dgf_mav.core.pipelined import pipelined_level
 
 __all__ = ["Controller", "GameParams", "MotionState", "StepOutput"]  # the last three re-exported
 
@@ -122,7 +123,7 @@ class Controller:
         if self.algo == "dgf":
             self._first_level(q, s, active, t, events)
             if self.pipelined:
-                self._pipelined_level(q, p, s, active, t, events)
+                pipelined_level(self, q, p, s, active, t, events)
             else:
                 self._second_level(q, s, active, t, events)
         heading = self._target_hole()
@@ -235,72 +236,6 @@ class Controller:
             self._grants += 1
             self.grant_seq[cand] = self._grants
             events.append({"t": t, "kind": "grant", "uav": int(cand), "hole": hole.name, "queued": queued})
-
-    def _pipelined_level(self, q: np.ndarray, p: np.ndarray, s: np.ndarray, active: np.ndarray, t: float,
-                         events: list[dict]) -> None:
-        """Lanes, re-balancing and grants on predicted separation (see core.passage)."""
-        scene, pipe, cfg = self.scene, self.pipeline, self.pipeline.cfg
-        for i in np.flatnonzero(self.pass_hole >= 0):
-            w = self._hole_wall[self.pass_hole[i]]
-            if not active[i] or (self.stage[i] > w and s[i, w] >= cfg.exit_clearance):
-                self.pass_hole[i] = -1
-        self._refresh_members()
-        self._lane_target[:] = np.nan
-        self._lane_vel[:] = 0.0
-        self._queue_dist = {}
-        for w, wall in enumerate(scene.walls):
-            if not self.decided[w] or self._wall_members[w].size == 0:
-                continue
-            queues, slots, vel = {}, {}, {}
-            for h in wall.holes:
-                members = self._hole_members[h]
-                members = members[active[members] & (self.pass_hole[members] < 0)]
-                passers = np.flatnonzero(self.pass_hole == h)
-                leader = None
-                if passers.size:
-                    lead = passers[np.argmax(self.grant_seq[passers])]
-                    leader = (float(-s[lead, w]), float(p[lead] @ pipe.normal[h]))
-                queues[h], slots[h], vel[h] = pipe.lane(h, q, s[:, w], members, leader)
-            remaining = {h: int(np.count_nonzero(active[self._hole_members[h]])) for h in wall.holes}
-            beyond = np.flatnonzero((self.stage > w) & (self.pass_hole < 0) & active)
-            move = pipe.rebalance(wall.holes, queues, remaining, q, self._movable)
-            if move is not None:
-                i, h_new = move
-                self.hole[i] = h_new
-                self._movable[i] = False
-                self._version += 1
-                events.append({"t": t, "kind": "assign", "uav": i, "hole": scene.holes[h_new].name,
-                               "rebalance": True})
-            for h in wall.holes:
-                order = queues[h]
-                if order.size == 0:
-                    continue
-                self._lane_target[order] = slots[h]
-                self._lane_vel[order] = vel[h]
-                self._queue_dist[h] = (order, row_norm(q[order] - pipe.entry[h]))
-                if not np.array_equal(order, pipe.order[h]):
-                    pipe.order[h] = order
-                    events.append({"t": t, "kind": "queue", "hole": scene.holes[h].name, "order": order.tolist()})
-                cand = int(order[0])
-                if move is not None and cand == move[0]:
-                    continue
-                passers = np.flatnonzero(self.pass_hole == h)
-                if np.count_nonzero(self.stage[passers] == w) >= cfg.train:
-                    continue
-                ok, gap = pipe.may_grant(h, cand, passers, q, p, s[:, w], beyond)
-                if not ok:
-                    continue
-                if not self.queue_open[h]:
-                    self.queue_open[h] = True
-                    events.append({"t": t, "kind": "queue_open", "hole": scene.holes[h].name})
-                self.pass_hole[cand] = h
-                self._pred[cand] = self.passer[h]
-                self.passer[h] = cand
-                self._grants += 1
-                self.grant_seq[cand] = self._grants
-                events.append({"t": t, "kind": "grant", "uav": cand, "hole": scene.holes[h].name,
-                               "queued": int(order.size), "passing": int(passers.size),
-                               "predicted_gap_m": None if not np.isfinite(gap) else round(gap, 3)})
 
     # -- states and forces ----------------------------------------------------------------
     def _update_states(self, q: np.ndarray, active: np.ndarray, hole: np.ndarray) -> None:

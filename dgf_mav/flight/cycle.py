@@ -14,9 +14,10 @@ from typing import Any
 import numpy as np
 
 from dgf_mav.core import Controller, StepOutput
-from dgf_mav.flight.guidance import Guidance
+from dgf_mav.flight.guidance import Guidance, Limits
 from dgf_mav.flight.predictor import Predictor
 from dgf_mav.flight.safety import SafetyEnvelope
+from dgf_mav.mission import Mission
 
 __all__ = ["ControlCycle", "CycleInput", "CycleResult"]
 
@@ -55,6 +56,16 @@ class ControlCycle:
         self.guidance = guidance
         self.n = n
         self.envelope: SafetyEnvelope | None = None  # set at climb-out, from where the vehicles are
+
+    @classmethod
+    def for_mission(cls, mission: Mission, controller: Controller, predictor: Predictor, n: int) -> "ControlCycle":
+        """The cycle a flight and the response sim both fly: guidance within the mission's
+        speed, acceleration and altitude limits, shaped by the predictor's vehicle response."""
+        c, s = mission.control, mission.safety
+        guidance = Guidance(Limits(dt=c.dt, max_speed=c.max_speed, max_accel=c.max_accel,
+                                   altitude=mission.swarm.altitude, min_altitude=s.min_altitude,
+                                   max_altitude=s.max_altitude), response=predictor)
+        return cls(controller, predictor, guidance, n)
 
     def step(self, x: CycleInput) -> CycleResult:
         n = self.n

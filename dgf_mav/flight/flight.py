@@ -34,7 +34,7 @@ from dgf_mav.flight.backstops import audit as audit_backstops
 from dgf_mav.flight.cycle import ControlCycle, CycleInput
 from dgf_mav.flight.events import EventLog
 from dgf_mav.flight.fleet import Fleet
-from dgf_mav.flight.guidance import Guidance, Limits
+from dgf_mav.flight.game_step import after_game_step
 from dgf_mav.flight.options import OPERATOR_COMMANDS, FlightOptions, Observer
 from dgf_mav.flight.predictor import bind_profiles, make_predictor
 from dgf_mav.flight.readiness import quietly, wait_ready
@@ -98,16 +98,12 @@ class Flight:
         self.predictor = make_predictor(options.predictor, tau=options.tau,
                                         a_max=min(options.vehicle_accel, mission.control.max_accel),
                                         response=mission.vehicle.response)
-        c, s = mission.control, mission.safety
-        guidance = Guidance(Limits(dt=c.dt, max_speed=c.max_speed, max_accel=c.max_accel,
-                                   altitude=mission.swarm.altitude, min_altitude=s.min_altitude,
-                                   max_altitude=s.max_altitude), response=self.predictor)
-        self.cycle = ControlCycle(self.controller, self.predictor, guidance, n)
+        self.cycle = ControlCycle.for_mission(mission, self.controller, self.predictor, n)
         self.metrics = MetricsAccumulator(mission, n)
         self.truth = TruthTable(n, self.frame)  # simulator truth (SITL only): scored, never flown on
         self.truth_scorer = TruthScorer(mission, n, self.truth, self.out_dir)
         self.settle = SettleRule(options.settle_s)
-        self.period_wall = c.dt / options.time_scale
+        self.period_wall = mission.control.dt / options.time_scale
         self.stats = LoopStats(self.period_wall, options.time_scale)
         self.supervisor = Supervisor(lambda failure: on_failure(self, failure))
         self.outputs = Outputs(self)
@@ -365,7 +361,7 @@ class Flight:
             ev = dict(ev)
             self.event(ev.pop("kind"), **ev)
         if result.out is not None:
-            self._after_dgf_step(t_game, snap.ned, snap.vel, result.out, active)
+            after_game_step(self, t_game, snap.ned, snap.vel, result.out, active)
         if not self.stall.stalled:  # after a stall nothing is sent again: the failsafe has them
             vl, al = result.v_sp.tolist(), result.a_ff.tolist()
             sessions = self.sessions
@@ -375,29 +371,3 @@ class Flight:
         self.cycle.sent(t_eff, result)
         self.stats.ages(now - snap.sample_t[active & fresh])
         self.outputs.publish(snap.ned, snap.vel, fresh, now - snap.sample_t)
-
-    def _after_dgf_step(self, t: float, ned: np.ndarray, vel: np.ndarray, out, active: np.ndarray) -> None:
-        """Record, judge and decide the end of the DGF phase from the controller's output."""
-        self._mission_t = t
-        self._out = out
-        q_meas = ned[:, :2]
-        self.metrics.update(t, q_meas, out.state, out.hole, out.through, p=vel[:, :2])
-        self.truth_scorer.update(t, self.clock.now())
-        if self.record is not None:
-            self.record.append(t, q_meas, vel[:, :2], -ned[:, 2], out.state, out.hole, out.through,
-                               out.u_alpha, out.u_beta, out.u_gamma)
-        for ev in out.events:
-            ev = dict(ev)
-            kind = ev.pop("kind")
-            self.event(kind, t=ev.pop("t", t), **ev)
-        # The core's "through" is what it believes; a vehicle that crossed the wall plane through
-        # solid wall is past the wall but not through a hole, so the end and its reason follow
-        # the metrics' crossing judgement (positions against the openings).
-        m = self.metrics
-        why = self.settle.update(t, out.through & (m.stage >= m.walls), active, self.mission.control.duration_s,
-                                 gathered=m.in_target)
-        if why == "all through" and (m.last_hole[active] < 0).any():
-            why = f"all past the wall, {int((m.last_hole[active] < 0).sum())} through solid wall"
-        if why is not None and not self._dgf_done.is_set():
-            self.event("dgf_end", reason=why)
-            self._dgf_done.set()

@@ -23,7 +23,6 @@ from dgf_mav.core import StepOutput
 from dgf_mav.core.interface import SwarmController
 from dgf_mav.core.vectors import clamp_norm
 from dgf_mav.flight.cycle import ControlCycle, CycleInput
-from dgf_mav.flight.guidance import Guidance, Limits
 from dgf_mav.flight.predictor import bind_profiles, make_predictor
 from dgf_mav.identify.profile import load_profile
 from dgf_mav.mission import Mission
@@ -97,10 +96,7 @@ class ResponseSwarm:
         # The predictor starts from the profile of the autopilot the vehicles run, as in a flight.
         dialect = "px4" if vehicle == "ideal" else (load_profile(vehicle).autopilot or "px4")
         bind_profiles(pred, [dialect] * n)
-        guidance = Guidance(Limits(dt=c.dt, max_speed=c.max_speed, max_accel=c.max_accel,
-                                   altitude=mission.swarm.altitude, min_altitude=mission.safety.min_altitude,
-                                   max_altitude=mission.safety.max_altitude), response=pred)
-        self.cycle = ControlCycle(controller, pred, guidance, n)
+        self.cycle = ControlCycle.for_mission(mission, controller, pred, n)
         self.phys = phys = SwarmPhysics(n, rate=PHYSICS_RATE)
         for i in range(n):
             phys.set_response(i, response)

@@ -35,7 +35,7 @@ def _has_event(out: Path, kind: str) -> bool:
 
 def test_sigstop_sigcont_of_fly_is_a_stall_then_a_safe_stop(tmp_path) -> None:
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "dgf_mav.cli", "fly", str(MISSION), "--n", "3", "--time-scale", "2",
+    proc = subprocess.Popen([sys.executable, "-m", "dgf_mav.cli", "fly", str(MISSION), "--n", "3", "--time-scale", "1",
                              "--out", str(out), "--quiet"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
     try:
@@ -43,7 +43,7 @@ def test_sigstop_sigcont_of_fly_is_a_stall_then_a_safe_stop(tmp_path) -> None:
         assert proc.poll() is None, proc.communicate()
         time.sleep(2.0)
         proc.send_signal(signal.SIGSTOP)
-        time.sleep(3.0)  # 6 mission s: far past the stall limit and the mock's offboard-loss failsafe
+        time.sleep(3.0)  # far past the stall limit and the mock's offboard-loss failsafe
         proc.send_signal(signal.SIGCONT)
         stdout, stderr = proc.communicate(timeout=120)
     finally:
@@ -52,9 +52,10 @@ def test_sigstop_sigcont_of_fly_is_a_stall_then_a_safe_stop(tmp_path) -> None:
             proc.communicate()
     assert proc.returncode == 1, (stdout, stderr)
     m = metrics(out)
-    assert m["aborted"] == "stall" and m["loop"]["stalls"] == 1 and m["success"] is False
     events = read_events(out)
     kinds = [e["kind"] for e in events]
+    assert m["aborted"] == "stall" and m["loop"]["stalls"] == 1 and m["success"] is False, (
+        m["aborted"], m["loop"], m["excluded"], kinds[-30:])
     assert "stall" in kinds and "hold" in kinds[kinds.index("stall"):]
     stall = events[kinds.index("stall")]
     assert stall["gap_s"] > 2.0  # what was measured is the pause, not a cycle's run time

@@ -25,6 +25,7 @@ from dgf_mav.core.vectors import clamp_norm
 from dgf_mav.flight.cycle import ControlCycle, CycleInput
 from dgf_mav.flight.predictor import bind_profiles, make_predictor
 from dgf_mav.identify.profile import load_profile
+from dgf_mav.link.dialects import ardupilot, px4
 from dgf_mav.mission import Mission
 from mock_autopilot.physics import AXIS_VELOCITY, SwarmPhysics
 from mock_autopilot.response import load_response
@@ -97,6 +98,10 @@ class ResponseSwarm:
         dialect = "px4" if vehicle == "ideal" else (load_profile(vehicle).autopilot or "px4")
         bind_profiles(pred, [dialect] * n)
         self.cycle = ControlCycle.for_mission(mission, controller, pred, n)
+        # What goes on the wire is the dialect's reading of (v, a): ArduCopter gets velocity only,
+        # led by the acceleration. Flying (v, a) as is would be a vehicle no flight ever commands.
+        self.dialect = ardupilot() if dialect == "ardupilot" else px4()
+        self.max_speed = c.max_speed
         self.phys = phys = SwarmPhysics(n, rate=PHYSICS_RATE)
         for i in range(n):
             phys.set_response(i, response)
@@ -149,9 +154,16 @@ class ResponseSwarm:
         self.cycle.sent(t_effect, res)
         arrives = self.rng.random(n) >= self.link.loss
         self.setpoints_lost += int(np.count_nonzero(~arrives))
-        self._pending.append((t_effect, res.v_sp, res.a_ff, arrives))
+        v_sp, a_ff = self._wire(res.v_sp, res.a_ff)
+        self._pending.append((t_effect, v_sp, a_ff, arrives))
         assert res.out is not None  # the DGF phase always runs the core
         return res.out
+
+    def _wire(self, v_sp: np.ndarray, a_ff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self.dialect.velocity_lead_s <= 0.0:
+            return v_sp, a_ff
+        wired = [self.dialect.wire_setpoint(tuple(v), tuple(a), self.max_speed) for v, a in zip(v_sp, a_ff)]
+        return np.array([w[1] for w in wired]), np.array([w[2] for w in wired])
 
     def summary(self) -> dict[str, Any]:
         """metrics.json's ``vehicle``: the response, the predictor and the link flown."""

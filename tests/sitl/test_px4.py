@@ -1,4 +1,5 @@
-"""Real PX4 SIH: the paper's mission, N = 8, flown by one command (``fly --px4``)."""
+"""Real PX4 SIH: the paper's mission flown by one command (``fly --px4``), N = 4 in CI and the
+full N = 8 in the long tier."""
 from __future__ import annotations
 
 import os
@@ -9,20 +10,32 @@ import pytest
 from tests.sitl.conftest import MISSIONS, assert_flight_succeeded, fly, metric_line, pids_under, read_metrics
 
 
-@pytest.mark.sitl("px4")
-@pytest.mark.timeout(420)
-@pytest.mark.xfail(reason="known gap (issues 9/12): 5 of 6 runs since the passer fixes clean; one, with the host "
-                   "overloaded (loop p99 136 ms), had 1 collision and 2 wall contacts on truth; the flight still "
-                   "runs in CI and prints its figures", strict=False)
-def test_px4_n8_two_holes_flown_by_fly_px4(tmp_path: Path, sitl_swarms) -> None:
+def _fly_px4(tmp_path: Path, sitl_swarms, n: int) -> None:
     sitl_swarms.release()  # fly starts its own swarm on 14540+i
     rec = tmp_path / "rec"
-    r = fly(str(MISSIONS / "two_holes.yaml"), "--px4", os.environ["DGF_PX4_SITL"], "--out", str(rec), "--quiet",
-            timeout=400)
+    r = fly(str(MISSIONS / "two_holes.yaml"), "--px4", os.environ["DGF_PX4_SITL"], "--n", str(n), "--out", str(rec),
+            "--quiet", timeout=400)
     m = read_metrics(rec)
-    print(metric_line("px4 n8 two_holes", m))
-    assert (rec / "sitl" / "007-px4" / "console.log").is_file()  # the instances' folders beside the record
+    print(metric_line(f"px4 n{n} two_holes", m))
+    assert (rec / "sitl" / f"{n - 1:03d}-px4" / "console.log").is_file()  # the instances' folders beside the record
     assert (rec / "truth.bin").stat().st_size > 0
     assert pids_under(rec) == []  # fly stopped the swarm it started
-    assert_flight_succeeded(m, 8)
+    assert_flight_succeeded(m, n)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+
+
+@pytest.mark.sitl("px4")
+@pytest.mark.timeout(420)
+def test_px4_n4_two_holes_flown_by_fly_px4(tmp_path: Path, sitl_swarms) -> None:
+    # Since the passer funnel: 4 runs of 4 clean on truth (min pair 4.47-4.83 m), 36-45 s.
+    _fly_px4(tmp_path, sitl_swarms, 4)
+
+
+@pytest.mark.long
+@pytest.mark.sitl("px4")
+@pytest.mark.timeout(420)
+@pytest.mark.xfail(reason="known gap (issues 9/12): on a loaded 2-core host 8 PX4 SIH instances plus the "
+                   "controller miss deadlines (loop p99 110-420 ms): wall contacts and a stall abort seen",
+                   strict=False)
+def test_px4_n8_two_holes_flown_by_fly_px4(tmp_path: Path, sitl_swarms) -> None:
+    _fly_px4(tmp_path, sitl_swarms, 8)

@@ -24,6 +24,7 @@ N = 8
 BRAKE, LOITER = 17, 5
 
 
+@pytest.mark.long  # CI budget: real ArduCopter flies this path in the SITL tier (tests/sitl)
 def test_two_holes_flown_on_separately_started_ardupilot_mock(tmp_path) -> None:
     base = free_udp_base(N)
     mock = subprocess.Popen(

@@ -46,6 +46,7 @@ def _fly(base: int, out, *extra: str) -> subprocess.Popen:
         env=dict(os.environ, PYTHONUNBUFFERED="1"))
 
 
+@pytest.mark.long  # CI budget: --connect to a separately started swarm is flown in the SITL tier (mixed abort)
 def test_separately_started_mock_flown_with_connect_urls(tmp_path) -> None:
     base = free_udp_base(N)
     mock = MockProcess(str(MISSIONS / "two_holes.yaml"), base)

@@ -4,7 +4,8 @@ of ``fly`` against the same swarm, checked by an independent observer on simulat
 
 The tests share one swarm (a cold ArduCopter needs 30-45 s before GUIDED) and run in file
 order: the flight lands it, the abort leaves it holding (the observer lands it after), the
-kill hands it to its failsafes (the swarm is discarded after).
+kill hands it to its failsafes (the swarm is discarded after). The flight and the kill are in
+the long tier (CI budget); the abort runs in CI on a swarm of its own.
 """
 from __future__ import annotations
 
@@ -124,6 +125,7 @@ def test_operator_abort_leaves_every_real_vehicle_holding(tmp_path: Path, sitl_s
         assert settled is not None and settled <= HOLD_WAIT_S, f"udp {o.port} still moving {HOLD_WAIT_S:g} s after"
 
 
+@pytest.mark.long  # CI budget: kill -9 of fly is also tested on the mock (tests/hardening/test_kill9.py)
 @pytest.mark.sitl("px4", "ardupilot")
 @pytest.mark.timeout(420)
 def test_kill9_of_fly_leaves_real_vehicles_to_their_failsafes(tmp_path: Path, sitl_swarms) -> None:

@@ -134,11 +134,6 @@ class Controller:
         u = u_a + u_b + u_g
         if self.pipelined and self.algo == "dgf":
             u, _ = self.pipeline.gate(q, p, u, s, self.dt, self.stage)
-            early = np.flatnonzero((self.pass_hole >= 0) & (self.stage <= self._hole_wall[self.pass_hole]))
-            if early.size:
-                holes = self.pass_hole[early]
-                e, _ = self.pipeline.lateral(q[early], p[early], holes)
-                u = self.pipeline.funnel(early, holes, e, -s[early, self._hole_wall[holes]], p, u, self.dt)
         if self.wall_keep_out > 0:
             u, _ = self.scene.wall_barrier(q, p, u, self.dt, keep_out=self.wall_keep_out,
                                            zone=self.params.r_obstacle)

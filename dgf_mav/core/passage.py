@@ -38,9 +38,6 @@ __all__ = ["AxisTracker", "LaneConfig", "Pipeline", "predicted_clearance"]
 AXIS_KP = 1.0  # 1/s²
 AXIS_KD = 2.0  # 1/s
 AXIS_ACCEL_MAX = 2.0  # m/s², at most what the σ1 pull itself gives at pass_gain 2
-FUNNEL_AT_PLANE = 0.15  # m: a passer reaches its wall plane at most this far off the hole's axis
-FUNNEL_SLOPE = 0.3  # m of allowed offset per metre still to go
-FUNNEL_CREEP = 0.3  # m/s: the funnel slows a passer, never stops it (something may hold it off the axis)
 
 
 
@@ -211,30 +208,6 @@ class Pipeline:
         now = np.einsum("ij,ij->i", u_gamma, t)
         want = np.clip(-(AXIS_KP * e + AXIS_KD * v), -AXIS_ACCEL_MAX, AXIS_ACCEL_MAX)
         return u_gamma + (want - now)[:, None] * t
-
-    def funnel(self, idx: np.ndarray, holes: np.ndarray, e: np.ndarray, depth: np.ndarray, p: np.ndarray,
-               u: np.ndarray, dt: float, tau: float = 0.5) -> np.ndarray:
-        """Passers ``idx`` (before their wall, ``depth`` m from its plane, ``e`` off the axis)
-        may close on the plane only as fast as their offset comes down: the offset allowed
-        shrinks by ``FUNNEL_SLOPE`` per metre to ``FUNNEL_AT_PLANE`` at the plane.
-
-        Why: the wall barrier lets a UAV centre pass up to 0.4 m off the axis (its keep-out),
-        and a passer granted far off it rides that boundary through the hole. On PX4 SIH the
-        position estimate was off by 0.3 m more across the axis, and one such pass touched the
-        edge on the simulator's truth. Only the axial part of ``u`` is limited, as the gate does,
-        and never below a creep of ``FUNNEL_CREEP``: a passer held off the axis by a neighbour
-        that went silent in front of the hole must still get through, as the barrier allows."""
-        if idx.size == 0:
-            return u
-        n = self.normal[holes]
-        stop_at = np.maximum(np.abs(e) - FUNNEL_AT_PLANE, 0.0) / FUNNEL_SLOPE  # depth it may reach now
-        approach = np.einsum("ij,ij->i", p[idx] + u[idx] * dt, n)
-        excess = approach - np.maximum(np.maximum(depth - stop_at, 0.0) / tau, FUNNEL_CREEP)
-        hit = (excess > 0) & (stop_at > 0)  # on the axis (within FUNNEL_AT_PLANE): no limit
-        if hit.any():
-            u = u.copy()
-            u[idx[hit]] -= n[hit] * (excess[hit] / dt)[:, None]
-        return u
 
     def lateral(self, q: np.ndarray, p: np.ndarray, holes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(offset from the axis, velocity across it) of UAVs at ``q`` moving at ``p``."""

@@ -98,7 +98,7 @@ async def run_scenario(name: str, out_dir: Path, *, n: int = N, swarm_kwargs: di
                        options: dict | None = None, during: During | None = None,
                        mission_overrides: dict | None = None,
                        intruder: Callable[[int, int], MockSwarm] | None = None,
-                       flight_timeout: float = 240.0) -> Outcome:
+                       flight_timeout: float = 240.0, scale: float = SCALE) -> Outcome:
     """Fly one scenario; a LinkError from the flight is an outcome (``error``), not a crash.
 
     ``intruder`` starts a second mock on one vehicle's URL once that vehicle is discovered.
@@ -113,10 +113,10 @@ async def run_scenario(name: str, out_dir: Path, *, n: int = N, swarm_kwargs: di
     # embedded-default e2e test, the SITL tier, benchmarks/sitl_flights.py).
     swarm_kwargs = {"responses": "ideal", **(swarm_kwargs or {})}
     options = {"predictor": "lag", **(options or {})}
-    swarm = MockSwarm(count=n, base_port=base, local_port_base=base + n, mission=mission, time_scale=SCALE,
+    swarm = MockSwarm(count=n, base_port=base, local_port_base=base + n, mission=mission, time_scale=scale,
                       **(swarm_kwargs or {}))
     rec = Recorder()
-    opts = FlightOptions(time_scale=SCALE, **(options or {}))
+    opts = FlightOptions(time_scale=scale, **(options or {}))
     flight = Flight(mission, [Endpoint("udpin", "127.0.0.1", base + i) for i in range(n)], options=opts,
                     out_dir=out_dir, observer=rec)
     error: str | None = None
@@ -155,9 +155,10 @@ async def run_scenario(name: str, out_dir: Path, *, n: int = N, swarm_kwargs: di
 
 
 # ---- the scenarios --------------------------------------------------------------------------
-def link_faults(loss: float, delay_ms_mission: float, jitter_ms_mission: float, duplicate: float) -> dict:
+def link_faults(loss: float, delay_ms_mission: float, jitter_ms_mission: float, duplicate: float,
+                scale: float = SCALE) -> dict:
     """Mock fault injector settings; delays are wall ms on the wire (mission ms / time scale)."""
-    return dict(loss=loss, delay_ms=delay_ms_mission / SCALE, jitter_ms=jitter_ms_mission / SCALE,
+    return dict(loss=loss, delay_ms=delay_ms_mission / scale, jitter_ms=jitter_ms_mission / scale,
                 duplicate=duplicate, seed=7)
 
 

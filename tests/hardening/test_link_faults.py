@@ -19,7 +19,10 @@ async def test_loss_delay_jitter_and_duplicates_still_succeed(tmp_path) -> None:
     # The worst case: 20 % loss, 100 ms (mission) each way with 40 ms jitter, 20 %
     # duplicates, both ways. Before TIMESYNC worked, duplicated acks read as zero delay, the
     # prediction was switched off in effect and DGF touched the wall.
-    o = await run_scenario("lossy", tmp_path / "run", swarm_kwargs=link_faults(0.2, 100.0, 40.0, 0.2))
+    # Time scale 2: flight and mock share one process, and at 4x with 20 % duplicates this host
+    # fell behind: on 2026-12-16 it failed 4 of 6 local runs (flights cut short, or 11 wall contacts).
+    o = await run_scenario("lossy", tmp_path / "run", swarm_kwargs=link_faults(0.2, 100.0, 40.0, 0.2, scale=2.0),
+                           scale=2.0)
     assert o.metrics["link"]["rtt_ms_median"] > 100  # the delay was measured, not hidden
     m = o.metrics
     # Everyone through, no collision, safe stop. DGF itself may graze the wall at this delay on

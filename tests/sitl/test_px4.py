@@ -2,7 +2,9 @@
 
 Both are in the long tier: on this 2-core host real PX4 touched a hole's edge on truth in 1 of 3
 N=4 runs (its position estimate 0.3 m off across the axis on top of a passer crossing 0.4 m off
-it); in CI real PX4 flies in the mixed swarm's abort (tests/sitl/test_mixed.py)."""
+it); N=8 missed deadlines on a loaded host (loop p99 110-420 ms: wall contacts, a stall abort). They
+assert the done-when and fail while those gaps last; in CI real PX4 flies in the mixed swarm's abort
+(tests/sitl/test_mixed.py)."""
 from __future__ import annotations
 
 import os
@@ -30,8 +32,6 @@ def _fly_px4(tmp_path: Path, sitl_swarms, n: int) -> None:
 @pytest.mark.long
 @pytest.mark.sitl("px4")
 @pytest.mark.timeout(420)
-@pytest.mark.xfail(reason="known gap (issues 9/12): 1 wall contact on truth in 3 runs (passer 0.40 m off the axis "
-                   "on its estimate, the estimate 0.32 m off)", strict=False)
 def test_px4_n4_two_holes_flown_by_fly_px4(tmp_path: Path, sitl_swarms) -> None:
     _fly_px4(tmp_path, sitl_swarms, 4)
 
@@ -39,8 +39,5 @@ def test_px4_n4_two_holes_flown_by_fly_px4(tmp_path: Path, sitl_swarms) -> None:
 @pytest.mark.long
 @pytest.mark.sitl("px4")
 @pytest.mark.timeout(420)
-@pytest.mark.xfail(reason="known gap (issues 9/12): on a loaded 2-core host 8 PX4 SIH instances plus the "
-                   "controller miss deadlines (loop p99 110-420 ms): wall contacts and a stall abort seen",
-                   strict=False)
 def test_px4_n8_two_holes_flown_by_fly_px4(tmp_path: Path, sitl_swarms) -> None:
     _fly_px4(tmp_path, sitl_swarms, 8)

@@ -17,14 +17,15 @@ import os
 import signal
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from dgf_mav.cli.args import add_common, default_out_dir, fraction, positive_float, positive_int
 from dgf_mav.cli.view import FanOut, add_view_flags, attach_view, live_view, view_access
 from dgf_mav.errors import InputError, LinkError
-from dgf_mav.flight.flight import Flight, FlightOptions
-from dgf_mav.link.codec import SigningConfig
 from dgf_mav.link.urls import Endpoint, parse_urls, share
+
+if TYPE_CHECKING:  # imported where a flight starts: `dgf-mav --help` and bad arguments stay quick
+    from dgf_mav.flight.flight import Flight, FlightOptions
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -103,6 +104,8 @@ def resolve_endpoints(args: argparse.Namespace, mission: Any, count: int) -> lis
 
 
 def run_fly(args: argparse.Namespace) -> int:
+    from dgf_mav.flight.flight import FlightOptions
+    from dgf_mav.link.codec import SigningConfig
     from dgf_mav.mission import load_mission
 
     mission = load_mission(args.mission)
@@ -195,6 +198,7 @@ class _BridgeObserver:
 async def _fly(args: argparse.Namespace, mission: Any, endpoints: list[Endpoint] | None, options: FlightOptions,
                out: Path, mqtt_cls: Any, sitl_plan: Any = None) -> dict[str, Any]:
     from dgf_mav.flight.embedded import EmbeddedSwarm
+    from dgf_mav.flight.flight import Flight
     from dgf_mav.flight.status import StatusView
 
     status = StatusView(quiet=args.quiet)

@@ -15,16 +15,19 @@ import signal
 import time
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from dgf_mav.cli.args import add_common, positive_float
 from dgf_mav.errors import DgfMavError, InputError
-from dgf_mav.identify.fit import FitResult, fit_record
 from dgf_mav.identify.flyer import ExcitationFailed, IdentifyOptions, fly_script
 from dgf_mav.identify.profile import Profile, write_profile
 from dgf_mav.identify.record import IdRecord, load_record
 from dgf_mav.identify.script import Script, short_script, standard_script
 from dgf_mav.identify.steps import step_figures, summarise
 from dgf_mav.link.urls import parse_urls
+
+if TYPE_CHECKING:  # the fit needs scipy.optimize (half a second): imported when a fit runs
+    from dgf_mav.identify.fit import FitResult
 
 __all__ = ["add_parser", "run_identify", "profile_from_fit", "format_fit"]
 
@@ -101,6 +104,8 @@ def run_identify(args: argparse.Namespace) -> int:
         if stopped is not None:
             say(f"record kept in {out}/ (not fitted: the script did not finish)")
             raise stopped
+    from dgf_mav.identify.fit import fit_record
+
     failed = 0
     for rec in records:
         try:

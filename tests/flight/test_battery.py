@@ -16,7 +16,7 @@ from dgf_mav.mission import load_mission
 from mock_autopilot.swarm import MockSwarm
 
 ROOT = Path(__file__).resolve().parents[2]
-SCALE = 4.0
+SCALE = 2.0  # the flight and the mock share this process (and one core)
 N = 3
 LOW = 1  # the vehicle whose battery runs down
 

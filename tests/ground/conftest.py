@@ -16,7 +16,12 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSIONS = ROOT / "missions"
-SCALE = 4.0  # mission seconds per wall second: what two cores sustain for N=28 plus the mock
+# Mission seconds per wall second. SCALE is for flights where `fly` (or the test) and the mock are
+# two processes: N=8 at 4x costs about 1.1 cores between them. IN_PROCESS_SCALE is for flights where
+# the flight and the mock share one process and so one core: at 4x that process needs a whole
+# core (measured), falls behind its own clock on a busy host and flies on stale telemetry.
+SCALE = 4.0
+IN_PROCESS_SCALE = 2.0
 
 
 def free_udp_base(count: int) -> int:

@@ -17,7 +17,7 @@ from dgf_mav.link.urls import Endpoint
 from dgf_mav.mission import load_mission
 from mock_autopilot import BootTiming, MockSwarm
 
-from .conftest import MISSIONS, ROOT, SCALE, dgf_mav, free_udp_base, metrics
+from .conftest import IN_PROCESS_SCALE, MISSIONS, ROOT, SCALE, dgf_mav, free_udp_base, metrics
 
 pytestmark = pytest.mark.slow
 N = 8
@@ -46,10 +46,10 @@ def test_two_holes_flown_on_separately_started_ardupilot_mock(tmp_path) -> None:
 async def test_abort_leaves_every_ardupilot_vehicle_braked_in_hold(tmp_path) -> None:
     mission = load_mission(MISSIONS / "two_holes.yaml")
     base = free_udp_base(N)
-    swarm = MockSwarm(count=N, base_port=base, local_port_base=base + N, mission=mission, time_scale=SCALE,
+    swarm = MockSwarm(count=N, base_port=base, local_port_base=base + N, mission=mission, time_scale=IN_PROCESS_SCALE,
                       autopilot="ardupilot", boot=BootTiming(telemetry=0.5, heartbeat=1.0, ready=3.0))
     flight = Flight(mission, [Endpoint("udpin", "127.0.0.1", base + i) for i in range(N)],
-                    options=FlightOptions(time_scale=SCALE), out_dir=tmp_path / "run")
+                    options=FlightOptions(time_scale=IN_PROCESS_SCALE), out_dir=tmp_path / "run")
     async with swarm:
         run = asyncio.create_task(flight.run())
         deadline = time.monotonic() + 90
@@ -72,10 +72,10 @@ async def test_mixed_px4_and_ardupilot_swarm_flies_two_holes(tmp_path) -> None:
     handling on a known response; the identified responses are flown on real SITL in tests/sitl.)"""
     mission = load_mission(MISSIONS / "two_holes.yaml")
     base = free_udp_base(N)
-    swarm = MockSwarm(count=N, base_port=base, local_port_base=base + N, mission=mission, time_scale=SCALE, responses="ideal",
+    swarm = MockSwarm(count=N, base_port=base, local_port_base=base + N, mission=mission, time_scale=IN_PROCESS_SCALE, responses="ideal",
                       autopilot=["px4", "ardupilot"] * (N // 2), boot=BootTiming(telemetry=0.5, heartbeat=1.0, ready=3.0))
     flight = Flight(mission, [Endpoint("udpin", "127.0.0.1", base + i) for i in range(N)],
-                    options=FlightOptions(time_scale=SCALE, predictor="lag"), out_dir=tmp_path / "run")
+                    options=FlightOptions(time_scale=IN_PROCESS_SCALE, predictor="lag"), out_dir=tmp_path / "run")
     async with swarm:
         result = await asyncio.wait_for(flight.run(), 180)
     assert sorted({s.dialect.name for s in flight.sessions}) == ["ardupilot", "px4"]

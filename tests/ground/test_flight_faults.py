@@ -14,7 +14,7 @@ from dgf_mav.link.urls import Endpoint
 from dgf_mav.mission import load_mission
 from mock_autopilot.swarm import MockSwarm
 
-from .conftest import MISSIONS, SCALE, free_udp_base
+from .conftest import MISSIONS, IN_PROCESS_SCALE, free_udp_base
 
 pytestmark = pytest.mark.slow
 
@@ -45,10 +45,10 @@ async def until(condition, timeout: float, what: str) -> None:
 def _setup(tmp_path, n: int = 8):
     mission = load_mission(MISSIONS / "two_holes.yaml")
     base = free_udp_base(n)
-    swarm = MockSwarm(count=n, base_port=base, local_port_base=base + n, mission=mission, time_scale=SCALE)
+    swarm = MockSwarm(count=n, base_port=base, local_port_base=base + n, mission=mission, time_scale=IN_PROCESS_SCALE)
     recorder = Recorder()
     flight = Flight(mission, [Endpoint("udpin", "127.0.0.1", base + i) for i in range(n)],
-                    options=FlightOptions(time_scale=SCALE), out_dir=tmp_path / "run", observer=recorder)
+                    options=FlightOptions(time_scale=IN_PROCESS_SCALE), out_dir=tmp_path / "run", observer=recorder)
     return swarm, flight, recorder
 
 

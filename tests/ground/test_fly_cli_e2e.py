@@ -47,9 +47,10 @@ def test_n28_succeeds_with_loss_and_delay(tmp_path) -> None:
     # first-order predictor): this pins what prediction buys. On the identified PX4 response
     # with the model predictor the same flight succeeded once so far (README "Results"); one
     # run is not enough to make it the test.
-    # Time scale 3, not SCALE: 28 vehicles in one mock process at 4x left a loaded 2-core CI host
-    # behind its own clock (13 collisions in one clean-clone CI run at 4x).
-    res = dgf_mav("fly", str(MISSIONS / "two_holes_n28.yaml"), "--time-scale", "3", "--mock-loss", "0.1",
+    # Time scale 1.5, not SCALE: at 1x this flight costs 0.77 cores (fly 0.32, the mock 0.44,
+    # measured), so 3x asked 2.3 cores of a 2-core host and failed there (3 collisions in CI;
+    # 13 at 4x). At 1.5x it needs about 1.2.
+    res = dgf_mav("fly", str(MISSIONS / "two_holes_n28.yaml"), "--time-scale", "1.5", "--mock-loss", "0.1",
                   "--mock-delay", "30", "--mock-profile", "ideal", "--predictor", "lag", "--out", str(out), "--quiet",
                   timeout=400)
     m = metrics(out)

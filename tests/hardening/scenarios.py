@@ -28,7 +28,9 @@ from mock_autopilot.swarm import MockSwarm
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "missions" / "two_holes.yaml"
-SCALE = 4.0  # mission seconds per wall second; K = 8 overloads two cores
+# Mission seconds per wall second. The flight and the mock share this process, so one core: at 4x
+# that process needs the whole core (measured) and a busy host leaves it behind its own clock.
+SCALE = 2.0
 N = 8
 
 During = Callable[[MockSwarm, Flight], Awaitable[None]]

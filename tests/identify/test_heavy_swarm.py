@@ -15,7 +15,7 @@ from dgf_mav.flight.flight import Flight, FlightOptions
 from dgf_mav.link.urls import Endpoint
 from dgf_mav.mission import load_mission
 from mock_autopilot import BootTiming, MockSwarm
-from tests.ground.conftest import MISSIONS, SCALE, free_udp_base
+from tests.ground.conftest import MISSIONS, IN_PROCESS_SCALE, free_udp_base
 
 HEAVY = Path(__file__).parent / "data" / "heavy.yaml"
 N = 28
@@ -29,10 +29,10 @@ N = 28
 async def test_n28_on_a_slower_short_falling_swarm_succeeds_with_separation(tmp_path: Path) -> None:
     mission = load_mission(MISSIONS / "two_holes_n28.yaml")
     base = free_udp_base(N)
-    swarm = MockSwarm(count=N, base_port=base, local_port_base=base + N, mission=mission, time_scale=SCALE,
+    swarm = MockSwarm(count=N, base_port=base, local_port_base=base + N, mission=mission, time_scale=IN_PROCESS_SCALE,
                       boot=BootTiming(telemetry=0.5, heartbeat=1.0, ready=3.0), responses=str(HEAVY), profile="lean")
     flight = Flight(mission, [Endpoint("udpin", "127.0.0.1", base + i) for i in range(N)],
-                    options=FlightOptions(time_scale=SCALE), out_dir=tmp_path / "run")
+                    options=FlightOptions(time_scale=IN_PROCESS_SCALE), out_dir=tmp_path / "run")
     async with swarm:
         m = await flight.run()
     print(f"heavy N=28: success={m['success']} passed={m['passed']} passage={m.get('passage_time_s')} "

@@ -37,7 +37,7 @@ class Fly:
     def __init__(self, out: Path, *extra: str) -> None:
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "dgf_mav.cli", "fly", str(MISSIONS / "two_holes.yaml"), "--n", str(N),
-             "--time-scale", "4", "--view", "127.0.0.1:0", "--out", str(out), "--quiet", *extra],
+             "--time-scale", "2", "--view", "127.0.0.1:0", "--out", str(out), "--quiet", *extra],
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
             env=dict(os.environ, PYTHONUNBUFFERED="1"))
         self.lines: queue.Queue[str] = queue.Queue()
@@ -109,7 +109,9 @@ def test_live_page_follows_a_mock_flight_and_flies_it(browser: Any, tmp_path: Pa
     def detail() -> Any:
         s = state(browser) or {}
         return {k: s.get(k) for k in ("phase", "paused", "t")} | {"commands": js(browser, "dgfView.commandResults"),
-                                                                 "connected": js(browser, "dgfView.connected")}
+                                                                 "connected": js(browser, "dgfView.connected"),
+                                                                 "fly_exit": fly.proc.poll(),
+                                                                 "fly_output": "".join(fly.output)[-1500:]}
 
     try:
         url = fly.url()

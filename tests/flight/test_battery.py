@@ -16,7 +16,7 @@ from dgf_mav.mission import load_mission
 from mock_autopilot.swarm import MockSwarm
 
 ROOT = Path(__file__).resolve().parents[2]
-SCALE = 2.0  # the flight and the mock share this process (and one core)
+SCALE = 4.0  # flight and mock share this process (one core): N=3 at 4x needs about 0.4 of it
 N = 3
 LOW = 1  # the vehicle whose battery runs down
 

@@ -14,9 +14,13 @@ from dgf_mav.link.urls import Endpoint
 from dgf_mav.mission import load_mission
 from mock_autopilot.swarm import MockSwarm
 
-from .conftest import MISSIONS, IN_PROCESS_SCALE, free_udp_base
+from .conftest import MISSIONS, free_udp_base
 
 pytestmark = pytest.mark.slow
+# The flight and the mock share this process and so one core: N=8 at 4x needed all of it and
+# failed on a busy host; N=4 at 3x needs about 0.4 of it and still queues at both holes.
+N = 4
+SCALE = 3.0
 
 
 class Recorder:
@@ -42,13 +46,13 @@ async def until(condition, timeout: float, what: str) -> None:
         await asyncio.sleep(0.02)
 
 
-def _setup(tmp_path, n: int = 8):
+def _setup(tmp_path, n: int = N):
     mission = load_mission(MISSIONS / "two_holes.yaml")
     base = free_udp_base(n)
-    swarm = MockSwarm(count=n, base_port=base, local_port_base=base + n, mission=mission, time_scale=IN_PROCESS_SCALE)
+    swarm = MockSwarm(count=n, base_port=base, local_port_base=base + n, mission=mission, time_scale=SCALE)
     recorder = Recorder()
     flight = Flight(mission, [Endpoint("udpin", "127.0.0.1", base + i) for i in range(n)],
-                    options=FlightOptions(time_scale=IN_PROCESS_SCALE), out_dir=tmp_path / "run", observer=recorder)
+                    options=FlightOptions(time_scale=SCALE), out_dir=tmp_path / "run", observer=recorder)
     return swarm, flight, recorder
 
 
@@ -61,14 +65,14 @@ async def test_silent_vehicle_is_excluded_and_the_rest_finish_with_pause_and_com
         assert flight.command("pause") is True
         t_paused = flight.mission_t
         # Paused: zero-velocity setpoints; every vehicle comes to rest, game clock frozen.
-        await until(lambda: max(np.hypot(*swarm.state(i).velocity[:2]) for i in range(8)) < 0.1, 60, "rest")
+        await until(lambda: max(np.hypot(*swarm.state(i).velocity[:2]) for i in range(N)) < 0.1, 60, "rest")
         assert flight.mission_t == pytest.approx(t_paused, abs=0.2)
         flight.command("resume")
         await until(lambda: flight.mission_t > 15.0, 60, "mission time 15 s")
         swarm.kill(3)
         metrics = await asyncio.wait_for(run, 240)
     assert metrics["excluded"] == [{"uav": 3, "reason": "stale"}]
-    assert metrics["passed"] == 7
+    assert metrics["passed"] == N - 1
     assert metrics["collisions"] == 0 and metrics["wall_crashes"] == 0 and metrics["max_hole_occupancy"] <= 1
     assert not metrics["success"]  # one vehicle never got through
     kinds = rec.kinds()
@@ -84,13 +88,13 @@ async def test_abort_leaves_every_vehicle_in_hold_and_at_rest(tmp_path) -> None:
     async with swarm:
         run = asyncio.create_task(flight.run())
         await until(lambda: flight.phase == "dgf" and flight.mission_t > 6.0, 90, "the DGF phase")
-        assert max(np.hypot(*swarm.state(i).velocity[:2]) for i in range(8)) > 0.3  # really flying
+        assert max(np.hypot(*swarm.state(i).velocity[:2]) for i in range(N)) > 0.3  # really flying
         flight.abort("test")
         metrics = await asyncio.wait_for(run, 60)
-        assert all(swarm.state(i).mode_name == "AUTO.LOITER" for i in range(8))
-        assert all(swarm.state(i).armed for i in range(8))
-        await until(lambda: max(np.linalg.norm(swarm.state(i).velocity) for i in range(8)) < 0.2, 30, "rest")
-        alts = [-swarm.state(i).position[2] for i in range(8)]
+        assert all(swarm.state(i).mode_name == "AUTO.LOITER" for i in range(N))
+        assert all(swarm.state(i).armed for i in range(N))
+        await until(lambda: max(np.linalg.norm(swarm.state(i).velocity) for i in range(N)) < 0.2, 30, "rest")
+        alts = [-swarm.state(i).position[2] for i in range(N)]
     assert min(alts) > 5.0  # held in the air, not falling back to the ground
     assert metrics["aborted"] == "test" and not metrics["success"]
     assert "abort" in rec.kinds() and "hold" in rec.kinds()

@@ -41,6 +41,8 @@ def test_n8_embedded_default_succeeds_and_writes_the_record(tmp_path) -> None:
     assert "SUCCESS" in res.stdout
 
 
+@pytest.mark.long  # CI budget (73 s at 1.5x): the claim runs deterministically in tests/test_sim_vehicles.py,
+# and the lossy link over UDP in tests/hardening/test_link_faults.py
 def test_n28_succeeds_with_loss_and_delay(tmp_path) -> None:
     out = tmp_path / "run"
     # Latency compensation on a vehicle the predictor models exactly (the 0.2 s loop and the

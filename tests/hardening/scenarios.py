@@ -28,10 +28,11 @@ from mock_autopilot.swarm import MockSwarm
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "missions" / "two_holes.yaml"
-# Mission seconds per wall second. The flight and the mock share this process, so one core: at 4x
-# that process needs the whole core (measured) and a busy host leaves it behind its own clock.
-SCALE = 2.0
-N = 8
+# The flight and the mock share this process, so one core. N=8 at 4x needs that whole core
+# (measured) and a busy host left it behind its own clock; N=4 at 3x needs about 0.4 of it.
+# Four vehicles through two holes still queue, pass one at a time and face each fault.
+SCALE = 3.0  # mission seconds per wall second
+N = 4
 
 During = Callable[[MockSwarm, Flight], Awaitable[None]]
 

@@ -17,7 +17,7 @@ from dgf_mav.flight.flight import FlightOptions
 from dgf_mav.link.codec import MavCodec, SigningConfig
 from mock_autopilot.swarm import MockSwarm
 
-from .scenarios import hostile_sender, mission_time_reached, run_scenario, until
+from .scenarios import N, hostile_sender, mission_time_reached, run_scenario, until
 
 pytestmark = pytest.mark.slow
 M = mavlink
@@ -39,7 +39,7 @@ async def test_fuzzing_during_a_flight_is_rejected_counted_and_the_flight_succee
     assert rejected.get("origin_moved_in_flight", 0) + rejected.get("origin_range", 0) > 0
     assert link["rx_dropped_crc"] > 0 and link["foreign_frames"] > 0 and link["stray_acks"] > 0
     assert link["peer_moves"] == 0
-    assert 0 < len(link["foreign_vehicles"]) <= 16 * 8  # reported, but never flooding the record
+    assert 0 < len(link["foreign_vehicles"]) <= 16 * N  # reported, but never flooding the record
     assert o.record_kinds["telemetry_rejected"] >= 4
 
 
@@ -89,9 +89,9 @@ async def test_signed_flight_refuses_unsigned_and_wrong_key_commands_and_telemet
     assert m["success"] and m["collisions"] == 0 and o.safe_stop
     # the vehicles refused every unsigned / wrong-key command ...
     mock_drops = sum(st.get("dropped_signature", 0) for st in o.extra["mock_stats"])
-    assert mock_drops >= 20 * 8 * 4
+    assert mock_drops >= 20 * N * 4
     # ... and the controller every forged position (none got as far as the plausibility checks)
-    assert link["rx_dropped_signature"] >= 20 * 8 * 20
+    assert link["rx_dropped_signature"] >= 20 * N * 20
     assert m["min_pair_distance_m"] > 2.0
     # the key never reaches the record, the events or the options' repr
     key_bytes = bytes.fromhex(KEY)

@@ -10,7 +10,7 @@ import json
 
 import pytest
 
-from .scenarios import intruder_on_url, link_faults, reboot_vehicle, run_scenario
+from .scenarios import N, intruder_on_url, link_faults, reboot_vehicle, run_scenario
 
 pytestmark = pytest.mark.slow
 
@@ -19,15 +19,14 @@ async def test_loss_delay_jitter_and_duplicates_still_succeed(tmp_path) -> None:
     # The worst case: 20 % loss, 100 ms (mission) each way with 40 ms jitter, 20 %
     # duplicates, both ways. Before TIMESYNC worked, duplicated acks read as zero delay, the
     # prediction was switched off in effect and DGF touched the wall.
-    # Time scale 2: flight and mock share one process, and at 4x with 20 % duplicates this host
-    # fell behind: on 2026-12-16 it failed 6 of 7 local runs at 4x (flights cut short, or 11 wall contacts).
-    o = await run_scenario("lossy", tmp_path / "run", swarm_kwargs=link_faults(0.2, 100.0, 40.0, 0.2, scale=2.0),
-                           scale=2.0)
+    # N=8 at 4x with 20 % duplicates left this host behind its clock (6 of 7 local runs failed on
+    # 2026-12-16: flights cut short, or 11 wall contacts); the scenarios now fly N=4 at 3x.
+    o = await run_scenario("lossy", tmp_path / "run", swarm_kwargs=link_faults(0.2, 100.0, 40.0, 0.2))
     assert o.metrics["link"]["rtt_ms_median"] > 100  # the delay was measured, not hidden
     m = o.metrics
     # Everyone through, no collision, safe stop. DGF itself may graze the wall at this delay on
     # a loaded machine (metrics say so: wall_crashes, success False), so that is not asserted.
-    assert m["passed"] == 8 and m["collisions"] == 0, m
+    assert m["passed"] == N and m["collisions"] == 0, m
     assert o.safe_stop
     # the link really was bad, and the record shows the controller coped with it
     assert m["link"]["command_retries"] > 0 and m["link"]["stray_acks"] > 0  # lost and duplicated acks
@@ -39,7 +38,7 @@ async def test_vehicle_rebooting_mid_flight_is_excluded_and_the_rest_finish(tmp_
     m = o.metrics
     assert o.extra.get("rebooted") == 2
     assert m["collisions"] == 0 and m["wall_crashes"] == 0
-    assert m["passed"] == 7 and not m["success"]
+    assert m["passed"] == N - 1 and not m["success"]
     assert {"uav": 2, "reason": "left_offboard"} in m["excluded"] or {"uav": 2, "reason": "stale"} in m["excluded"]
     assert o.record_kinds["vehicle_reboot"] >= 1 and o.record_kinds["failsafe"] + o.record_kinds["stale"] >= 1
     assert o.safe_stop

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 from mock_autopilot.autopilot import BootTiming
 from mock_autopilot.errors import BadInput, MockError
+from mock_autopilot.estimate import parse_estimate_error
 from mock_autopilot.firmware import firmwares_for
 from mock_autopilot.response import responses_for
 from mock_autopilot.spawn import from_mission, load_positions
@@ -84,6 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "which keeps the key out of the process list)")
     p.add_argument("--seed", type=int, help="seed for loss/jitter and GPS noise")
     p.add_argument("--gps-noise", type=float, default=0.0, metavar="M", help="GPS-like wander, metres")
+    p.add_argument("--estimate-error", default="none", metavar="MODEL",
+                   help="estimator error the vehicles fly on: px4_sih (as measured on PX4 SIH), none (default), "
+                        "or POS_M,VEL_MS[,CORRELATION_S]; the truth then streams as HIL_STATE_QUATERNION")
     p.add_argument("--lean", action="store_true", help="stream only HEARTBEAT, LOCAL_POSITION_NED and "
                    "GLOBAL_POSITION_INT (50 Hz): for big swarms")
     p.add_argument("--partner", choices=("first", "last"), default="first",
@@ -164,6 +168,10 @@ def _swarm_from_args(args: argparse.Namespace) -> MockSwarm:
         signing = Signing.from_hex(args.signing_key)
     except ValueError as err:
         raise InputError(f"--signing-key: {err}") from None
+    try:
+        estimate_error = parse_estimate_error(args.estimate_error)
+    except ValueError as err:
+        raise InputError(f"--estimate-error: {err}") from None
     return MockSwarm(
         count=count,
         base_port=args.base_port,
@@ -180,6 +188,7 @@ def _swarm_from_args(args: argparse.Namespace) -> MockSwarm:
         seed=args.seed,
         profile="lean" if args.lean else "full",
         gps_noise=args.gps_noise,
+        estimate_error=estimate_error,
         partner=args.partner,
         autopilot=autopilot,
         boot=boot,

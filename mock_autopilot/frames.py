@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pymap3d
 
+from mock_autopilot.estimate import EstimatorModel
 from mock_autopilot.physics import SwarmPhysics
 
 DEFAULT_ORIGIN = (47.397742, 8.545594, 488.0)
@@ -40,6 +41,13 @@ class Frames:
         self._cache_time = -np.inf
         self._lla = self.spawn_lla.copy()
         self.noise = np.zeros((physics.n, 3))  # GPS-like offset in local NED metres
+        # The estimator's error (mock_autopilot.estimate): the physics is the estimate the
+        # autopilot flies, the truth is that minus the error. None: the estimate is the truth.
+        self.estimator: EstimatorModel | None = None
+
+    @property
+    def truth_differs(self) -> bool:
+        return self.estimator is not None and self.estimator.active
 
     def lla(self, i: int) -> tuple[float, float, float]:
         """(lat deg, lon deg, alt m AMSL) of vehicle ``i`` now (within ``max_age``)."""
@@ -53,9 +61,17 @@ class Frames:
         row = self._lla[i]
         return float(row[0]), float(row[1]), float(row[2])
 
+    def true_velocity(self, i: int) -> np.ndarray:
+        """Vehicle ``i``'s velocity where the simulator has it: the estimate minus its error."""
+        if self.estimator is None:
+            return self.physics.vel[i]
+        return self.physics.vel[i] - self.estimator.velocity_offset(i)
+
     def true_lla(self, i: int) -> tuple[float, float, float]:
         """Vehicle ``i`` where the simulator has it, without the GPS-like wander (SIMSTATE)."""
         p, s = self.physics.pos[i], self.spawn_lla[i]
+        if self.estimator is not None:
+            p = p - self.estimator.pos[i]
         lat, lon, alt = pymap3d.ned2geodetic(p[0], p[1], p[2], s[0], s[1], s[2])
         return float(lat), float(lon), float(alt)
 

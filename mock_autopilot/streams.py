@@ -101,6 +101,27 @@ def local_position_ned(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
     )
 
 
+def hil_state_quaternion(v: "Vehicle", now: float) -> mavlink.MAVLink_message | None:
+    """The simulator's truth, as PX4 SIH fills it; only a mock with an estimator error has one
+    that differs from its estimate, so only such a mock sends it (mock_autopilot.estimate)."""
+    if not v.frames.truth_differs:
+        return None
+    lat, lon, alt = v.frames.true_lla(v.i)
+    vel, a = v.frames.true_velocity(v.i), v.physics.acc[v.i]
+    q = _euler_to_quat(*v.physics.attitude(v.i))
+
+    def cm(x: float) -> int:
+        return int(max(-32767, min(32767, round(x * 100))))
+
+    def mg(x: float) -> int:
+        return int(max(-32767, min(32767, round(x / 9.80665 * 1000))))
+
+    speed = min(65535, int(round(math.hypot(vel[0], vel[1]) * 100)))
+    return mavlink.MAVLink_hil_state_quaternion_message(
+        v.us(now), q, 0.0, 0.0, float(v.physics.yaw_rate[v.i]), int(round(lat * 1e7)), int(round(lon * 1e7)),
+        int(round(alt * 1000)), cm(vel[0]), cm(vel[1]), cm(vel[2]), speed, speed, mg(a[0]), mg(a[1]), mg(a[2] - 9.80665))
+
+
 def highres_imu(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
     a = v.physics.acc[v.i]
     return mavlink.MAVLink_highres_imu_message(
@@ -268,6 +289,7 @@ BUILDERS: dict[int, Builder] = {
     mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned,
     mavlink.MAVLINK_MSG_ID_ODOMETRY: odometry,
     mavlink.MAVLINK_MSG_ID_TIMESYNC: timesync,
+    mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: hil_state_quaternion,
     mavlink.MAVLINK_MSG_ID_ALTITUDE: altitude,
     mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR: distance_sensor,
     mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: attitude_target,

@@ -34,6 +34,7 @@ from mock_autopilot.physics import SwarmPhysics
 from mock_autopilot.response import responses_for
 from mock_autopilot.snapshot import VehicleState
 from mock_autopilot.spawn import from_mission, line_spawn
+from mock_autopilot.estimate import NONE, EstimateError, EstimatorModel, parse_estimate_error
 from mock_autopilot.gcs import GCS_LEAN, GCS_NORMAL, GcsLinks
 from mock_autopilot.wire import Wire, as_signing
 
@@ -88,6 +89,7 @@ class MockSwarm:
         gcs_host: str = "127.0.0.1",
         gcs_local_port_base: int = 18570,
         responses: str | Sequence[str] | None = None,
+        estimate_error: EstimateError | str | None = None,
     ) -> None:
         if count < 1:
             raise ValueError("count must be at least 1")
@@ -133,6 +135,10 @@ class MockSwarm:
         self.frames = Frames(self.physics, origin=origin, spawn_ne=spawn_ne)
         self._rng = np.random.default_rng(seed)
         self.gps_noise = gps_noise
+        error = parse_estimate_error(estimate_error) if isinstance(estimate_error, str) else estimate_error or NONE
+        self.estimator = EstimatorModel(count, error, self._rng)
+        if self.estimator.active:
+            self.frames.estimator = self.estimator  # the truth streams subtract its error
         self.faults_out = FaultInjector(loss=loss, delay_ms=delay_ms, jitter_ms=jitter_ms, duplicate=duplicate,
                                         seed=seed)
         self.faults_in = FaultInjector(
@@ -249,6 +255,8 @@ class MockSwarm:
         while physics.time + self.dt <= target + 1e-9 and steps < 200:
             if self.gps_noise > 0:
                 self._wander()
+            if self.estimator.active:
+                self.estimator.step(self.dt)
             physics.step(self.dt)
             steps += 1
         self.max_lag = max(self.max_lag, target - physics.time - self.dt)
@@ -350,6 +358,7 @@ class MockSwarm:
     def reboot(self, i: int) -> None:
         """Power-cycle vehicle ``i``: state reset on the ground at its spawn, boot delays again."""
         self.vehicles[i].power_on(self.physics.time)
+        self.estimator.reset(i)
         self.codecs[i] = self._codec(i)
         self.partners[i] = (self.remote_host, self.base_port + i)
         if self.gcs is not None:

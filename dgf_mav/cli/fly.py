@@ -74,10 +74,22 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     mock.add_argument("--mock-profile", metavar="PROFILE[,PROFILE...]",
                       help="velocity response the mock imitates: px4_sih, ardupilot_copter, ideal (first-order "
                       "0.2 s) or a profile YAML; default: each personality's identified profile")
+    mock.add_argument("--mock-estimate-error", metavar="MODEL",
+                      help="the mock's vehicles fly on an erring estimate and stream their truth: px4_sih (as "
+                      "measured on PX4 SIH: 0.2 m, 0.25 m/s, 2.5 s) or POS_M,VEL_MS[,CORRELATION_S]; default none")
     mock.add_argument("--mock-delay", type=float, default=0.0, metavar="MS",
                       help="added network delay each way, mission milliseconds (divided by --time-scale on the wire)")
     add_common(p)
     p.set_defaults(func=run_fly)
+
+
+def _mock_args(args: argparse.Namespace) -> tuple[str, ...]:
+    extra: list[str] = []
+    if args.mock_profile:
+        extra += ["--profile", args.mock_profile]
+    if args.mock_estimate_error:
+        extra += ["--estimate-error", args.mock_estimate_error]
+    return tuple(extra)
 
 
 def resolve_endpoints(args: argparse.Namespace, mission: Any, count: int) -> list[Endpoint] | None:
@@ -119,6 +131,13 @@ def run_fly(args: argparse.Namespace) -> int:
         raise InputError(f"--sysid must be 1-255, got {args.sysid}")
     if args.mock_delay < 0:
         raise InputError("--mock-delay must not be negative")
+    if args.mock_estimate_error:
+        from mock_autopilot.estimate import parse_estimate_error
+
+        try:
+            parse_estimate_error(args.mock_estimate_error)
+        except ValueError as err:
+            raise InputError(f"--mock-estimate-error: {err}") from None
     mqtt_cls = _mqtt_bridge_class() if args.mqtt else None
     if mqtt_cls is not None:
         try:  # validate the URL before anything flies
@@ -214,7 +233,7 @@ async def _fly(args: argparse.Namespace, mission: Any, endpoints: list[Endpoint]
             swarm = await stack.enter_async_context(EmbeddedSwarm(
                 Path(args.mission), mission.swarm.count, time_scale=args.time_scale, loss=args.mock_loss,
                 delay_ms=args.mock_delay / args.time_scale, signing_key=args.signing_key,
-                extra_args=("--profile", args.mock_profile) if args.mock_profile else (), out_dir=Path(out)))
+                extra_args=_mock_args(args), out_dir=Path(out)))
             endpoints = swarm.endpoints
             status.log(f"embedded mock swarm: {len(endpoints)} vehicles on udp 127.0.0.1:{swarm.base_port}+i, "
                        f"time scale {args.time_scale:g}")

@@ -42,3 +42,10 @@ def test_connect_count_must_match_n(tmp_path) -> None:
     out = dgf_mav("fly", str(MISSIONS / "two_holes.yaml"), "--n", "3", "--connect", "udpin://127.0.0.1:30000-30001",
                   "--out", str(tmp_path))
     assert out.returncode == 2 and "--n 3 but 2" in out.stderr
+
+
+def test_bad_mock_estimate_error_is_one_line_exit_2_before_anything_starts(tmp_path) -> None:
+    res = dgf_mav("fly", str(MISSIONS / "two_holes.yaml"), "--mock-estimate-error", "0.2", "--out", str(tmp_path / "r"))
+    assert res.returncode == 2
+    assert res.stderr.strip().count("\n") == 0 and "--mock-estimate-error" in res.stderr, res.stderr
+    assert not (tmp_path / "r").exists()

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["EstimateError", "EstimatorModel", "NONE", "PRESETS", "parse_estimate_error"]
+__all__ = ["EstimateError", "EstimatorModel", "NONE", "PRESETS", "gps_wander", "parse_estimate_error"]
 
 
 @dataclass(frozen=True)
@@ -57,6 +57,13 @@ def parse_estimate_error(text: str) -> EstimateError:
     if not (0.0 <= err.position_m <= 10.0 and 0.0 <= err.velocity_ms <= 5.0 and 0.1 <= err.correlation_s <= 60.0):
         raise ValueError(f"estimate error {text!r}: position 0-10 m, velocity 0-5 m/s, correlation 0.1-60 s")
     return err
+
+
+def gps_wander(noise: np.ndarray, sigma_m: float, dt: float, rng: np.random.Generator) -> None:
+    """``--gps-noise``: a GPS-like random walk of the *reported* position (metres, pulled back
+    towards zero, half as much vertically); unlike the error model the physics is the truth here."""
+    noise += rng.normal(0.0, sigma_m * math.sqrt(dt), noise.shape) - noise * dt * 0.2
+    noise[:, 2] *= 0.5
 
 
 def _fix_tau(error: EstimateError) -> float:

@@ -27,15 +27,15 @@ from pymavlink.dialects.v20 import common as mavlink
 from mock_autopilot import streams
 from mock_autopilot.autopilot import BootTiming, Vehicle
 from mock_autopilot.errors import BindError
+from mock_autopilot.estimate import NONE, EstimateError, EstimatorModel, gps_wander, parse_estimate_error
 from mock_autopilot.faults import FaultInjector
 from mock_autopilot.firmware import firmwares_for
 from mock_autopilot.frames import DEFAULT_ORIGIN, Frames
+from mock_autopilot.gcs import GCS_LEAN, GCS_NORMAL, GcsLinks
 from mock_autopilot.physics import SwarmPhysics
 from mock_autopilot.response import responses_for
 from mock_autopilot.snapshot import VehicleState
 from mock_autopilot.spawn import from_mission, line_spawn
-from mock_autopilot.estimate import NONE, EstimateError, EstimatorModel, parse_estimate_error
-from mock_autopilot.gcs import GCS_LEAN, GCS_NORMAL, GcsLinks
 from mock_autopilot.wire import Wire, as_signing
 
 __all__ = ["MockSwarm", "VehicleState", "line_spawn"]
@@ -137,14 +137,11 @@ class MockSwarm:
         self.gps_noise = gps_noise
         error = parse_estimate_error(estimate_error) if isinstance(estimate_error, str) else estimate_error or NONE
         self.estimator = EstimatorModel(count, error, self._rng)
-        if self.estimator.active:
-            self.frames.estimator = self.estimator  # the truth streams subtract its error
+        self.frames.estimator = self.estimator if self.estimator.active else None  # truth = physics - error
         self.faults_out = FaultInjector(loss=loss, delay_ms=delay_ms, jitter_ms=jitter_ms, duplicate=duplicate,
                                         seed=seed)
-        self.faults_in = FaultInjector(
-            loss=loss, delay_ms=delay_ms, jitter_ms=jitter_ms, duplicate=duplicate,
-            seed=None if seed is None else seed + 1
-        )
+        self.faults_in = FaultInjector(loss=loss, delay_ms=delay_ms, jitter_ms=jitter_ms, duplicate=duplicate,
+                                       seed=None if seed is None else seed + 1)
         # PX4 SITL gives instance i sysid i+1; ``sysids`` overrides it (collision tests).
         self.sysids = [int(s) for s in sysids] if sysids is not None else [i + 1 for i in range(count)]
         self.vehicles: list[Vehicle] = [
@@ -254,7 +251,7 @@ class MockSwarm:
         steps = 0
         while physics.time + self.dt <= target + 1e-9 and steps < 200:
             if self.gps_noise > 0:
-                self._wander()
+                gps_wander(self.frames.noise, self.gps_noise, self.dt, self._rng)
             if self.estimator.active:
                 self.estimator.step(self.dt)
             physics.step(self.dt)
@@ -273,11 +270,6 @@ class MockSwarm:
             if vehicle.reboot_requested:
                 self.reboot(i)
 
-    def _wander(self) -> None:
-        """GPS-like random walk of a few metres, pulled back towards zero."""
-        noise = self.frames.noise
-        noise += self._rng.normal(0.0, self.gps_noise * math.sqrt(self.dt), noise.shape) - noise * self.dt * 0.2
-        noise[:, 2] *= 0.5
     # ---------------------------------------------------------------- bytes in and out
 
     def _send(self, i: int, msgs: list[mavlink.MAVLink_message]) -> None:

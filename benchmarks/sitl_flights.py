@@ -29,7 +29,10 @@ CONFIGS: dict[str, tuple[list[str], list[str]]] = {
     "mock-px4-8": ([], []),
     "px4-8": (["--px4"], ["DGF_PX4_SITL"]),
     "mock-ardupilot-8": (["--connect", "udpin://127.0.0.1:14640-14647"], []),  # mock started separately
-    "ardupilot-8": (["--ardupilot", "--ready-timeout", "120", "--time-scale", "4"], ["DGF_ARDUPILOT_SITL"]),
+    # ArduCopter at --speedup 2, not 4: on 2 cores, 8 instances at 4x left the 80 Hz loop overrunning
+    # half its periods (telemetry 175 ms old) and 3 of 4 flights collided on 2026-12-16; at 2x the same
+    # hour, 2 of 2 were clean (overruns 0.2 %, telemetry 16 ms old).
+    "ardupilot-8": (["--ardupilot", "--ready-timeout", "120", "--time-scale", "2"], ["DGF_ARDUPILOT_SITL"]),
     "mixed-4-4": (["--autopilot", "px4:4,ardupilot:4", "--ready-timeout", "150"], ["DGF_PX4_SITL", "DGF_ARDUPILOT_SITL"]),
 }
 

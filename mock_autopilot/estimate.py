@@ -23,7 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["EstimateError", "EstimatorModel", "NONE", "PRESETS", "gps_wander", "parse_estimate_error"]
+__all__ = ["EstimateError", "EstimatorModel", "NONE", "PRESETS", "as_estimate_error", "gps_wander",
+           "parse_estimate_error"]
 
 
 @dataclass(frozen=True)
@@ -57,6 +58,11 @@ def parse_estimate_error(text: str) -> EstimateError:
     if not (0.0 <= err.position_m <= 10.0 and 0.0 <= err.velocity_ms <= 5.0 and 0.1 <= err.correlation_s <= 60.0):
         raise ValueError(f"estimate error {text!r}: position 0-10 m, velocity 0-5 m/s, correlation 0.1-60 s")
     return err
+
+
+def as_estimate_error(spec: EstimateError | str | None) -> EstimateError:
+    """What MockSwarm takes: a model, its text form (:func:`parse_estimate_error`) or None."""
+    return parse_estimate_error(spec) if isinstance(spec, str) else spec or NONE
 
 
 def gps_wander(noise: np.ndarray, sigma_m: float, dt: float, rng: np.random.Generator) -> None:
@@ -103,17 +109,16 @@ class EstimatorModel:
 
     def step(self, dt: float) -> None:
         e = self.error
-        n = self.pos.shape[0]
-        if self.tau_fix <= 0.0:  # only one of the two given: each a plain Gauss-Markov process
-            phi = math.exp(-dt / e.correlation_s)
-            kick = math.sqrt(1.0 - phi * phi)
-            self.pos[:, :2] = phi * self.pos[:, :2] + e.position_m * kick * self._rng.standard_normal((n, 2))
-            self.vel[:, :2] = phi * self.vel[:, :2] + e.velocity_ms * kick * self._rng.standard_normal((n, 2))
-            return
-        self.pos[:, :2] += (self.vel[:, :2] - self.pos[:, :2] / self.tau_fix) * dt
         phi = math.exp(-dt / e.correlation_s)
-        self.vel[:, :2] = phi * self.vel[:, :2] + e.velocity_ms * math.sqrt(1.0 - phi * phi) \
-            * self._rng.standard_normal((n, 2))
+        if self.tau_fix > 0.0:
+            self.pos[:, :2] += (self.vel[:, :2] - self.pos[:, :2] / self.tau_fix) * dt
+        else:  # only one of the two given: each a plain Gauss-Markov process
+            self._markov(self.pos, e.position_m, phi)
+        self._markov(self.vel, e.velocity_ms, phi)
+
+    def _markov(self, x: np.ndarray, sigma: float, phi: float) -> None:
+        """One exact first-order Gauss-Markov step of the horizontal columns of ``x``."""
+        x[:, :2] = phi * x[:, :2] + sigma * math.sqrt(1.0 - phi * phi) * self._rng.standard_normal((x.shape[0], 2))
 
     def reset(self, i: int) -> None:
         self.pos[i] = 0.0

@@ -45,10 +45,6 @@ class Frames:
         # autopilot flies, the truth is that minus the error. None: the estimate is the truth.
         self.estimator: EstimatorModel | None = None
 
-    @property
-    def truth_differs(self) -> bool:
-        return self.estimator is not None and self.estimator.active
-
     def lla(self, i: int) -> tuple[float, float, float]:
         """(lat deg, lon deg, alt m AMSL) of vehicle ``i`` now (within ``max_age``)."""
         t = self.physics.time

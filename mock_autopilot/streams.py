@@ -102,10 +102,8 @@ def local_position_ned(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
 
 
 def hil_state_quaternion(v: "Vehicle", now: float) -> mavlink.MAVLink_message | None:
-    """The simulator's truth, as PX4 SIH fills it; only a mock with an estimator error has one
-    that differs from its estimate, so only such a mock sends it (mock_autopilot.estimate)."""
-    if not v.frames.truth_differs:
-        return None
+    """The simulator's truth, as PX4 SIH fills it. Only a mock with an estimator error has one
+    that differs from its estimate, so only its vehicles have this builder (``TRUTH_BUILDERS``)."""
     lat, lon, alt = v.frames.true_lla(v.i)
     vel, a = v.frames.true_velocity(v.i), v.physics.acc[v.i]
     q = _euler_to_quat(*v.physics.attitude(v.i))
@@ -289,7 +287,6 @@ BUILDERS: dict[int, Builder] = {
     mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned,
     mavlink.MAVLINK_MSG_ID_ODOMETRY: odometry,
     mavlink.MAVLINK_MSG_ID_TIMESYNC: timesync,
-    mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: hil_state_quaternion,
     mavlink.MAVLINK_MSG_ID_ALTITUDE: altitude,
     mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR: distance_sensor,
     mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: attitude_target,
@@ -307,6 +304,8 @@ BUILDERS: dict[int, Builder] = {
     mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: gps_global_origin,
     mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
 }
+# On request only, and only from vehicles whose truth differs from their estimate.
+TRUTH_BUILDERS: dict[int, Builder] = {mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: hil_state_quaternion}
 
 _M = mavlink
 FULL: dict[int, float] = {

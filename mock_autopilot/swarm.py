@@ -27,7 +27,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from mock_autopilot import streams
 from mock_autopilot.autopilot import BootTiming, Vehicle
 from mock_autopilot.errors import BindError
-from mock_autopilot.estimate import NONE, EstimateError, EstimatorModel, gps_wander, parse_estimate_error
+from mock_autopilot.estimate import EstimateError, EstimatorModel, as_estimate_error, gps_wander
 from mock_autopilot.faults import FaultInjector
 from mock_autopilot.firmware import firmwares_for
 from mock_autopilot.frames import DEFAULT_ORIGIN, Frames
@@ -135,8 +135,7 @@ class MockSwarm:
         self.frames = Frames(self.physics, origin=origin, spawn_ne=spawn_ne)
         self._rng = np.random.default_rng(seed)
         self.gps_noise = gps_noise
-        error = parse_estimate_error(estimate_error) if isinstance(estimate_error, str) else estimate_error or NONE
-        self.estimator = EstimatorModel(count, error, self._rng)
+        self.estimator = EstimatorModel(count, as_estimate_error(estimate_error), self._rng)
         self.frames.estimator = self.estimator if self.estimator.active else None  # truth = physics - error
         self.faults_out = FaultInjector(loss=loss, delay_ms=delay_ms, jitter_ms=jitter_ms, duplicate=duplicate,
                                         seed=seed)
@@ -151,6 +150,8 @@ class MockSwarm:
                        boot=fw.boot if boot is None else boot)
             for i, fw in enumerate(self.firmwares)
         ]
+        for vehicle in self.vehicles if self.estimator.active else ():  # only they have a truth to send
+            vehicle.BUILDERS = {**vehicle.BUILDERS, **streams.TRUTH_BUILDERS}
         self.codecs = [self._codec(i) for i in range(count)]
         self.gcs: GcsLinks | None = None if gcs_port is None else GcsLinks(
             count=count, bind_host=host, host=gcs_host, port=gcs_port, local_port_base=gcs_local_port_base,
@@ -162,8 +163,7 @@ class MockSwarm:
         self.tx, self.rx = [0] * count, [0] * count
         self._transports: list[asyncio.DatagramTransport] = []
         self._task: asyncio.Task | None = None
-        self._wall0 = 0.0
-        self._sim0 = 0.0
+        self._wall0 = self._sim0 = 0.0
         self.max_lag = 0.0  # worst simulated-time lag behind the wall clock × time_scale
 
     def _codec(self, i: int) -> Wire:

@@ -10,6 +10,7 @@ import asyncio
 import time
 from collections import defaultdict
 from collections.abc import Callable
+from typing import Any
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
@@ -165,3 +166,16 @@ async def stream_setpoints(client: MavClient, v: tuple[float, float, float], *, 
     while True:
         client.velocity_setpoint(*v)
         await asyncio.sleep(1.0 / hz)
+
+
+async def offboard_climb(swarm: Any, client: MavClient, v: tuple[float, float, float], *, above_m: float,
+                         hz: float = 25.0) -> asyncio.Task:
+    """Vehicle 0 streaming velocity ``v``, in OFFBOARD, armed and above ``above_m``; the stream's
+    task is returned (cancel it for an offboard loss)."""
+    await swarm.wait_for(lambda: swarm.vehicles[0].ready(swarm.sim_time), timeout=5, what="ready")
+    task = asyncio.create_task(stream_setpoints(client, v, hz=hz))
+    await swarm.wait_for(lambda: swarm.vehicles[0].offboard_signal(swarm.sim_time), timeout=5, what="stream")
+    assert (await client.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 6, 0)).result == mavlink.MAV_RESULT_ACCEPTED
+    assert (await client.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)).result == mavlink.MAV_RESULT_ACCEPTED
+    await swarm.wait_for(lambda: swarm.state(0).local_position[2] < -above_m, timeout=20, what=f"climb to {above_m:g} m")
+    return task

@@ -5,7 +5,6 @@ where the physics has it (the swarm's state, and HIL_STATE_QUATERNION on the wir
 """
 from __future__ import annotations
 
-import asyncio
 import math
 
 import numpy as np
@@ -14,22 +13,11 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from mock_autopilot import MockSwarm
-from mock_autopilot.estimate import PRESETS, parse_estimate_error
-from tests.mock.conftest import FAST_BOOT, stream_setpoints
+from mock_autopilot.estimate import PRESETS, EstimateError, parse_estimate_error
+from tests.mock.conftest import FAST_BOOT, offboard_climb
 
 M = mavlink
 SCALE = 2.0
-
-
-async def _hover(swarm, c) -> asyncio.Task:
-    """Armed in OFFBOARD, climbing at 1 m/s with zero horizontal velocity asked."""
-    await swarm.wait_for(lambda: swarm.vehicles[0].ready(swarm.sim_time), timeout=5, what="ready")
-    task = asyncio.create_task(stream_setpoints(c, (0.0, 0.0, -1.0), hz=25))
-    await swarm.wait_for(lambda: swarm.vehicles[0].offboard_signal(swarm.sim_time), timeout=5, what="stream")
-    assert (await c.command(M.MAV_CMD_DO_SET_MODE, 1, 6, 0)).result == M.MAV_RESULT_ACCEPTED
-    assert (await c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)).result == M.MAV_RESULT_ACCEPTED
-    await swarm.wait_for(lambda: swarm.state(0).local_position[2] < -2.0, timeout=20, what="climb to 2 m")
-    return task
 
 
 async def test_the_truth_streams_apart_from_the_estimate_by_the_error_model(ports, client_factory) -> None:
@@ -40,7 +28,7 @@ async def test_the_truth_streams_apart_from_the_estimate_by_the_error_model(port
         await c.wait("HEARTBEAT")
         ack = await c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, 50_000)
         assert ack.result == M.MAV_RESULT_ACCEPTED
-        task = await _hover(swarm, c)
+        task = await offboard_climb(swarm, c, (0.0, 0.0, -1.0), above_m=2.0)  # no horizontal velocity asked
         origin = swarm.frames.spawn_lla[0]
         try:
             gaps, dv = [], []
@@ -84,4 +72,4 @@ def test_bad_estimate_error_is_a_one_line_error(text: str) -> None:
 
 def test_presets_and_explicit_values() -> None:
     assert not PRESETS["none"].active and PRESETS["px4_sih"].active
-    assert parse_estimate_error("0.1,0.3,4") == type(PRESETS["none"])(0.1, 0.3, 4.0)
+    assert parse_estimate_error("0.1,0.3,4") == EstimateError(0.1, 0.3, 4.0)

@@ -1,25 +1,18 @@
 """Offboard loss: out of OFFBOARD within COM_OF_LOSS_T, then what COM_OBL_RC_ACT says (as measured on PX4 SITL)."""
 from __future__ import annotations
 
-import asyncio
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from mock_autopilot import MockSwarm
-from tests.mock.conftest import FAST_BOOT, stream_setpoints
+from tests.mock.conftest import FAST_BOOT, offboard_climb
 
 M = mavlink
 SCALE = 2.0
 
 
 async def _fly_offboard(swarm, c):
-    await swarm.wait_for(lambda: swarm.vehicles[0].ready(swarm.sim_time), timeout=5, what="ready")
-    task = asyncio.create_task(stream_setpoints(c, (0.0, 0.0, -2.0), hz=25))
-    await swarm.wait_for(lambda: swarm.vehicles[0].offboard_signal(swarm.sim_time), timeout=5, what="stream")
-    assert (await c.command(M.MAV_CMD_DO_SET_MODE, 1, 6, 0)).result == M.MAV_RESULT_ACCEPTED
-    assert (await c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)).result == M.MAV_RESULT_ACCEPTED
-    await swarm.wait_for(lambda: swarm.state(0).local_position[2] < -4.0, timeout=20, what="climb to 4 m")
-    task.cancel()
+    (await offboard_climb(swarm, c, (0.0, 0.0, -2.0), above_m=4.0)).cancel()
     return swarm.sim_time
 
 

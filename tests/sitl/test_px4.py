@@ -15,7 +15,8 @@ import pytest
 from tests.sitl.conftest import MISSIONS, assert_flight_succeeded, fly, metric_line, pids_under, read_metrics
 
 
-def _fly_px4(tmp_path: Path, sitl_swarms, n: int) -> None:
+def _fly_px4(tmp_path: Path, sitl_swarms, n: int) -> tuple[dict, str, int]:
+    """Fly N real PX4 through ``fly --px4``; (metrics, fly's output, exit code) once the record checks hold."""
     sitl_swarms.release()  # fly starts its own swarm on 14540+i
     rec = tmp_path / "rec"
     r = fly(str(MISSIONS / "two_holes.yaml"), "--px4", os.environ["DGF_PX4_SITL"], "--n", str(n), "--out", str(rec),
@@ -25,19 +26,22 @@ def _fly_px4(tmp_path: Path, sitl_swarms, n: int) -> None:
     assert (rec / "sitl" / f"{n - 1:03d}-px4" / "console.log").is_file()  # the instances' folders beside the record
     assert (rec / "truth.bin").stat().st_size > 0
     assert pids_under(rec) == []  # fly stopped the swarm it started
-    assert_flight_succeeded(m, n)
-    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    return m, r.stdout[-2000:] + r.stderr[-2000:], r.returncode
 
 
 @pytest.mark.long
 @pytest.mark.sitl("px4")
 @pytest.mark.timeout(420)
 def test_px4_n4_two_holes_flown_by_fly_px4(tmp_path: Path, sitl_swarms) -> None:
-    _fly_px4(tmp_path, sitl_swarms, 4)
+    m, output, code = _fly_px4(tmp_path, sitl_swarms, 4)
+    assert_flight_succeeded(m, 4)
+    assert code == 0, output
 
 
 @pytest.mark.long
 @pytest.mark.sitl("px4")
 @pytest.mark.timeout(420)
 def test_px4_n8_two_holes_flown_by_fly_px4(tmp_path: Path, sitl_swarms) -> None:
-    _fly_px4(tmp_path, sitl_swarms, 8)
+    m, output, code = _fly_px4(tmp_path, sitl_swarms, 8)
+    assert_flight_succeeded(m, 8)
+    assert code == 0, output

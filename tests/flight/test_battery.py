@@ -16,7 +16,7 @@ from dgf_mav.mission import load_mission
 from mock_autopilot.swarm import MockSwarm
 
 ROOT = Path(__file__).resolve().parents[2]
-SCALE = 4.0  # flight and mock share this process (one core): N=3 at 4x needs about 0.4 of it
+SCALE = 2.0  # flight and mock share this process; at 4x a 0.27 s pause of the host already reads as a stall (1 CI run in 3)
 N = 3
 LOW = 1  # the vehicle whose battery runs down
 

@@ -37,7 +37,7 @@ class Fly:
     def __init__(self, out: Path, *extra: str) -> None:
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "dgf_mav.cli", "fly", str(MISSIONS / "two_holes.yaml"), "--n", str(N),
-             "--time-scale", "2", "--view", "127.0.0.1:0", "--out", str(out), "--quiet", *extra],
+             "--time-scale", "1.5", "--view", "127.0.0.1:0", "--out", str(out), "--quiet", *extra],
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
             env=dict(os.environ, PYTHONUNBUFFERED="1"))
         self.lines: queue.Queue[str] = queue.Queue()
@@ -143,7 +143,7 @@ def test_live_page_follows_a_mock_flight_and_flies_it(browser: Any, tmp_path: Pa
             return len(settled) >= 2 and math.dist(settled[0]["vehicles"][0]["q"], s["vehicles"][0]["q"]) < 0.2
 
         wait_for(at_rest, 40, "the swarm at rest", every=0.5,
-                 detail=lambda: [(v["id"], v["p"], v["active"]) for v in state(browser)["vehicles"]])
+                 detail=lambda: [(v["id"], v["p"], v["active"]) for v in state(browser)["vehicles"]] + [detail()])
         held = state(browser)
         time.sleep(2.0)
         later = state(browser)

@@ -58,9 +58,14 @@ def test_prediction_is_what_keeps_28_uavs_apart_on_px4s_response():
     mission = TWO_HOLES.with_overrides(**{"swarm.count": 28})
     link = LinkModel(age=0.03, uplink=0.01)
     predicted = run_sim(mission, vehicle="px4_sih", link=link, predictor="model")
+    assert predicted["success"] and predicted["min_pair_distance_m"] >= 4.4, predicted  # measured 4.60 m, 59.0 s
+    # Blind, only the separation barrier keeps the pairs apart, by braking them: 75.5 s measured.
     blind = run_sim(mission, vehicle="px4_sih", link=link, predictor="none")
-    assert predicted["success"] and predicted["min_pair_distance_m"] >= 4.0, predicted
-    assert blind["min_pair_distance_m"] < 3.5, blind  # measured 2.44 m: the lag alone halves the margin
+    assert blind["passage_time_s"] > 1.15 * predicted["passage_time_s"], (blind, predicted)
+    # Blind and without the barrier the lag alone halves the margin (2.56 m measured).
+    bare = run_sim(mission.with_overrides(**{"control.separation_floor": 0.0}), vehicle="px4_sih", link=link,
+                   predictor="none")
+    assert bare["min_pair_distance_m"] < 3.5, bare
 
 
 def test_loss_is_applied_and_counted_each_way():

@@ -41,6 +41,7 @@ from dgf_mav.core.obstacles import Scene
 from dgf_mav.core.params import MODES, GameParams, MotionState, StepOutput
 from dgf_mav.core.passage import AxisTracker, Pipeline
 from dgf_mav.core.pipelined import pipelined_level
+from dgf_mav.core.separation import Braking, limit_closing
 
 __all__ = ["Controller", "GameParams", "MotionState", "StepOutput"]  # the last three re-exported
 
@@ -50,7 +51,8 @@ class Controller:
 
     def __init__(self, scene: Scene, n: int, *, flocking: FlockingParams = FlockingParams(),
                  game: GameParams = GameParams(), algo: str = "dgf", dt: float = 0.05,
-                 wall_keep_out: float = 0.0) -> None:
+                 wall_keep_out: float = 0.0, separation_floor: float = 0.0,
+                 braking: Braking | None = None) -> None:
         if algo not in ("dgf", "flocking"):
             raise ValueError(f"unknown algorithm {algo!r} (use dgf or flocking)")
         if game.mode not in MODES:
@@ -62,6 +64,9 @@ class Controller:
         self.algo = algo
         self.dt = dt
         self.wall_keep_out = wall_keep_out  # > 0: hard floor under uβ (see Scene.wall_barrier)
+        self.separation_floor = separation_floor  # > 0: pair closing-speed cap (core.separation)
+        self.separation_capped = 0  # pair-cycles the cap acted on, for the metrics
+        self.set_braking(braking or Braking.uniform(n, lag=dt, decel=4.0))
         walls, holes = len(scene.walls), len(scene.holes)
         self.stage = np.zeros(n, dtype=np.int16)  # index of the next wall to cross
         self.hole = np.full(n, -1, dtype=np.int16)  # assigned hole on the stage's wall
@@ -102,6 +107,14 @@ class Controller:
         if self.pipelined:
             self._gain_by_state[MotionState.S4] = 1.0  # lane members are drawn to their slot
 
+    def set_braking(self, braking: Braking, max_closing: float = 10.0) -> None:
+        """Each UAV's reaction lag and deceleration for the separation barrier (a flight sets
+        them from the identified responses); ``max_closing`` bounds the pairs looked at."""
+        self.braking = braking
+        v = max_closing
+        self._separation_reach = self.separation_floor + float(
+            np.max(v * braking.lag + v * v / (2.0 * braking.decel)))
+
     @property
     def hole_names(self) -> list[str]:
         return self.scene.hole_names
@@ -134,6 +147,10 @@ class Controller:
         u = u_a + u_b + u_g
         if self.pipelined and self.algo == "dgf":
             u, _ = self.pipeline.gate(q, p, u, s, self.dt, self.stage)
+        if self.separation_floor > 0:
+            u, capped = limit_closing(q, p, u, self.dt, self.separation_floor, self.braking, active,
+                                      self._separation_reach)
+            self.separation_capped += capped
         if self.wall_keep_out > 0:
             u, _ = self.scene.wall_barrier(q, p, u, self.dt, keep_out=self.wall_keep_out,
                                            zone=self.params.r_obstacle)

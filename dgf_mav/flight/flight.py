@@ -36,7 +36,7 @@ from dgf_mav.flight.events import EventLog
 from dgf_mav.flight.fleet import Fleet
 from dgf_mav.flight.game_step import after_game_step
 from dgf_mav.flight.options import OPERATOR_COMMANDS, FlightOptions, Observer
-from dgf_mav.flight.predictor import bind_profiles, make_predictor
+from dgf_mav.flight.predictor import bind_braking, bind_profiles, make_predictor
 from dgf_mav.flight.readiness import quietly, wait_ready
 from dgf_mav.flight.roster import Roster
 from dgf_mav.flight.safety import SafetyEnvelope
@@ -290,7 +290,10 @@ class Flight:
                          progress=self.outputs.ready_progress)
         for s in self.sessions:
             s.freeze_origin()
-        bind_profiles(self.predictor, [s.dialect.name if s.dialect else None for s in self.sessions])
+        dialects = [s.dialect.name if s.dialect else None for s in self.sessions]
+        bind_profiles(self.predictor, dialects)
+        bind_braking(self.controller, self.predictor, dialects, max_accel=self.mission.control.max_accel,
+                     max_speed=self.mission.control.max_speed)
         await audit_backstops(self)
         self.phase = "arming"
         roster = self.roster

@@ -27,11 +27,13 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from dgf_mav.core.separation import Braking
 from dgf_mav.flight.response_predictor import ResponsePredictor
+from dgf_mav.identify.model import ResponseParams
 from dgf_mav.identify.profile import dialect_profile, load_profile
 
 __all__ = ["Predictor", "NoPredictor", "ConstantVelocityPredictor", "VelocityLagPredictor", "ResponsePredictor",
-           "make_predictor", "bind_profiles", "predictor_summary"]
+           "make_predictor", "bind_profiles", "bind_braking", "braking_from_response", "predictor_summary"]
 
 
 class Predictor(Protocol):
@@ -170,6 +172,31 @@ def bind_profiles(predictor: Predictor, dialects: list[str | None]) -> None:
         prof = load_profile(named) if named else dialect_profile(d or "px4")
         profiles.append((prof.name, prof.params))
     predictor.use_profiles(profiles)
+
+
+def braking_from_response(params: list[ResponseParams], max_accel: float) -> Braking:
+    """The separation barrier's braking figures of real vehicles, from their identified responses.
+
+    Lag: the dead time and shaping, plus the fast mode's time constant stretched by how little
+    of a change that mode delivers (PX4 SIH's 65 % makes it brake late). Deceleration: half the
+    lower of the vehicle's and the mission's acceleration limits, as for the ideal vehicle."""
+    lag = [p.delay + p.shaping_tau + p.fast_tau / min(max(p.fast_gain, 0.2), 1.0) for p in params]
+    decel = [0.5 * min(p.accel_max, max_accel) for p in params]
+    return Braking(lag=np.asarray(lag, dtype=float), decel=np.asarray(decel, dtype=float))
+
+
+def bind_braking(controller: object, predictor: Predictor, dialects: list[str | None], *, max_accel: float,
+                 max_speed: float) -> None:
+    """Give a DGF controller each vehicle's braking figures (from the profile its predictor
+    flies, else its dialect's shipped profile). Custom controllers without a barrier: nothing."""
+    set_braking = getattr(controller, "set_braking", None)
+    if set_braking is None:
+        return
+    if isinstance(predictor, ResponsePredictor) and predictor.n == len(dialects):
+        params = [predictor.profiles[label] for label in predictor.labels]
+    else:
+        params = [dialect_profile(d or "px4").params for d in dialects]
+    set_braking(braking_from_response(params, max_accel), max_closing=2.0 * max_speed)
 
 
 def predictor_summary(predictor: Predictor) -> dict[str, Any]:

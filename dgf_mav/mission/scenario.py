@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from dgf_mav.core import Controller, FlockingParams, GameParams, Scene
+from dgf_mav.core.separation import Braking
 from dgf_mav.core.spawn import spawn_positions
 from dgf_mav.mission.schema import Mission
 
@@ -55,17 +56,37 @@ def wall_keep_out(mission: Mission) -> float:
     return min(mission.vehicle.width / 2 + 0.4, 0.9 * narrowest / 2)
 
 
+def separation_floor(mission: Mission, algo: str = "dgf") -> float:
+    """Distance the separation barrier keeps pairs apart (see mission.Control); 0 = off."""
+    if mission.control.separation_floor is not None:
+        return mission.control.separation_floor
+    if algo != "dgf" or mission.game.mode != "pipelined":
+        return 0.0
+    return 0.89 * mission.flocking.d
+
+
+def ideal_braking(mission: Mission, n: int) -> Braking:
+    """The braking figures of the simulator's ideal vehicle: one cycle of lag and half the
+    mission's acceleration limit (the other half stays for the flocking terms)."""
+    return Braking.uniform(n, lag=mission.control.dt, decel=0.5 * mission.control.max_accel)
+
+
 def make_controller(mission: Mission, *, algo: str = "dgf", n: int | None = None) -> Controller:
     """The controller a mission describes, for ``n`` UAVs (default: the mission's count)."""
-    return Controller(
+    count = n if n is not None else mission.swarm.count
+    controller = Controller(
         scene_for(mission),
-        n if n is not None else mission.swarm.count,
+        count,
         flocking=flocking_params(mission),
         game=game_params(mission),
         algo=algo,
         dt=mission.control.dt,
         wall_keep_out=wall_keep_out(mission),
+        separation_floor=separation_floor(mission, algo),
+        braking=ideal_braking(mission, count),
     )
+    controller.set_braking(controller.braking, max_closing=2.0 * mission.control.max_speed)
+    return controller
 
 
 def initial_positions(mission: Mission, n: int | None = None, seed: int | None = None) -> np.ndarray:

@@ -133,6 +133,10 @@ class Control(_Model):
     # closes within this distance of them. None = vehicle.width/2 + 0.4 m, capped at 90 % of
     # the narrowest hole's half-width; 0 turns it off (the paper's pure potential field).
     wall_keep_out: NonNegative | None = None
+    # Separation barrier: no pair closes faster than the slower UAV can stop before this
+    # distance. None = 0.89 d with the pipelined scheme (just above d − δ), off in paper mode
+    # and plain flocking (their figures stay the paper's); 0 turns it off.
+    separation_floor: NonNegative | None = None
 
 
 class Safety(_Model):

@@ -23,7 +23,7 @@ from dgf_mav.core import StepOutput
 from dgf_mav.core.interface import SwarmController
 from dgf_mav.core.vectors import clamp_norm
 from dgf_mav.flight.cycle import ControlCycle, CycleInput
-from dgf_mav.flight.predictor import bind_profiles, make_predictor
+from dgf_mav.flight.predictor import bind_braking, bind_profiles, make_predictor
 from dgf_mav.identify.profile import load_profile
 from dgf_mav.link.dialects import ardupilot, px4
 from dgf_mav.mission import Mission
@@ -97,6 +97,7 @@ class ResponseSwarm:
         # The predictor starts from the profile of the autopilot the vehicles run, as in a flight.
         dialect = "px4" if vehicle == "ideal" else (load_profile(vehicle).autopilot or "px4")
         bind_profiles(pred, [dialect] * n)
+        bind_braking(controller, pred, [dialect] * n, max_accel=c.max_accel, max_speed=c.max_speed)
         self.cycle = ControlCycle.for_mission(mission, controller, pred, n)
         # What goes on the wire is the dialect's reading of (v, a): ArduCopter gets velocity only,
         # led by the acceleration. Flying (v, a) as is would be a vehicle no flight ever commands.

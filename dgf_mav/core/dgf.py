@@ -149,7 +149,7 @@ class Controller:
             u, _ = self.pipeline.gate(q, p, u, s, self.dt, self.stage)
         if self.separation_floor > 0:
             u, capped = limit_closing(q, p, u, self.dt, self.separation_floor, self.braking, active,
-                                      self._separation_reach)
+                                      self._separation_reach, yields=self.state != MotionState.S3)
             self.separation_capped += capped
         if self.wall_keep_out > 0:
             u, _ = self.scene.wall_barrier(q, p, u, self.dt, keep_out=self.wall_keep_out,

@@ -9,8 +9,11 @@ can still stop short of ``floor``, given a reaction lag and a deceleration per U
     v·lag + v² / (2·decel) = gap,   gap = distance − floor
 
 and removes any excess of the next velocity (``p + u·dt``) along the pair's axis, half on each
-UAV. Motion across the axis is left alone, so UAVs slide past each other instead of stopping.
-Corrections of every pair are summed (one Jacobi pass): a UAV squeezed from two sides gets both.
+UAV, or all of it on the one that yields: a UAV passing a hole is never pushed (as in S3 it
+feels no inter-UAV force), since a sideways push there, on top of a position estimate a few
+decimetres off, is a touch of the hole's edge (seen on real PX4). Motion across the axis is left
+alone, so UAVs slide past each other instead of stopping. Corrections of every pair are summed
+(one Jacobi pass): a UAV squeezed from two sides gets both.
 
 Pure numpy; the controller applies it after its own terms (see ``Controller.step``), so the
 simulator and every flight share it.
@@ -46,8 +49,11 @@ def closing_speed_limit(gap: np.ndarray, lag: np.ndarray, decel: np.ndarray) -> 
 
 
 def limit_closing(q: np.ndarray, p: np.ndarray, u: np.ndarray, dt: float, floor: float, braking: Braking,
-                  active: np.ndarray, reach: float) -> tuple[np.ndarray, int]:
+                  active: np.ndarray, reach: float, yields: np.ndarray | None = None) -> tuple[np.ndarray, int]:
     """``u`` with every active pair's closing speed capped; also how many pairs were capped.
+
+    ``yields`` (N,) marks the UAVs that may be pushed (default all); a pair of which neither
+    yields shares the correction.
 
     Only pairs closer than ``reach`` are looked at: farther apart, no speed the mission allows
     needs capping, and the flocking terms already ignore them."""
@@ -73,8 +79,15 @@ def limit_closing(q: np.ndarray, p: np.ndarray, u: np.ndarray, dt: float, floor:
     capped = excess > 0.0
     if not capped.any():
         return u, 0
-    push = (0.5 * excess[capped] / dt)[:, None] * e[capped]
+    gi, gj = gi[capped], gj[capped]
+    if yields is None:
+        share_i = np.full(gi.size, 0.5)
+    else:
+        wi, wj = yields[gi].astype(float), yields[gj].astype(float)
+        both = wi + wj
+        share_i = np.where(both > 0, wi / np.maximum(both, 1e-9), 0.5)
+    push = (excess[capped] / dt)[:, None] * e[capped]
     du = np.zeros_like(u)
-    np.add.at(du, gi[capped], push)
-    np.add.at(du, gj[capped], -push)
+    np.add.at(du, gi, share_i[:, None] * push)
+    np.add.at(du, gj, -(1.0 - share_i)[:, None] * push)
     return u + du, int(capped.sum())

@@ -1,0 +1,67 @@
+"""The separation barrier: closing speed capped by what the slower UAV can brake, passers not pushed."""
+import numpy as np
+import pytest
+
+from dgf_mav.core.separation import Braking, closing_speed_limit, limit_closing
+
+DT = 0.05
+FLOOR = 4.45
+
+
+def closing_after(q: np.ndarray, p: np.ndarray, u: np.ndarray) -> float:
+    v = p + u * DT
+    e = (q[0] - q[1]) / np.linalg.norm(q[0] - q[1])
+    return float(-(v[0] - v[1]) @ e)
+
+
+def test_the_limit_is_the_speed_that_stops_within_the_gap():
+    lag, decel = np.array([0.8]), np.array([1.4])
+    v = closing_speed_limit(np.array([2.0]), lag, decel)[0]
+    assert v * 0.8 + v * v / (2 * 1.4) == pytest.approx(2.0)
+    assert closing_speed_limit(np.array([-1.0]), lag, decel)[0] == 0.0
+
+
+def test_a_head_on_pair_is_slowed_to_the_limit_and_sideways_motion_is_kept():
+    q = np.array([[0.0, 0.0], [6.0, 0.0]])
+    p = np.array([[2.0, 1.0], [-2.0, 0.0]])  # closing at 4 m/s, UAV 0 also drifting east... north 1 m/s
+    u = np.zeros((2, 2))
+    braking = Braking.uniform(2, lag=0.8, decel=1.4)
+    out, capped = limit_closing(q, p, u, DT, FLOOR, braking, np.ones(2, bool), reach=30.0)
+    limit = closing_speed_limit(np.array([6.0 - FLOOR]), braking.lag[:1], braking.decel[:1])[0]
+    assert capped == 1
+    assert closing_after(q, p, out) == pytest.approx(limit)
+    assert (p + out * DT)[0, 1] == pytest.approx(1.0)  # across the pair's axis: untouched
+    assert out[0, 0] == pytest.approx(-out[1, 0])  # shared half and half
+
+
+def test_the_slower_vehicle_sets_the_limit():
+    q = np.array([[0.0, 0.0], [7.0, 0.0]])
+    p = np.array([[1.5, 0.0], [-1.5, 0.0]])
+    quick = Braking(lag=np.array([0.05, 0.05]), decel=np.array([4.0, 4.0]))
+    mixed = Braking(lag=np.array([0.05, 0.8]), decel=np.array([4.0, 1.4]))
+    active = np.ones(2, bool)
+    _, capped_quick = limit_closing(q, p, np.zeros((2, 2)), DT, FLOOR, quick, active, reach=30.0)
+    out, capped_mixed = limit_closing(q, p, np.zeros((2, 2)), DT, FLOOR, mixed, active, reach=30.0)
+    assert capped_quick == 0 and capped_mixed == 1
+    assert closing_after(q, p, out) < 3.0
+
+
+def test_a_passer_is_not_pushed_its_partner_takes_the_whole_correction():
+    q = np.array([[0.0, 0.0], [5.0, 1.0]])
+    p = np.array([[2.0, 0.0], [0.0, 0.0]])
+    braking = Braking.uniform(2, lag=0.8, decel=1.4)
+    yields = np.array([False, True])  # UAV 0 is passing its hole
+    out, capped = limit_closing(q, p, np.zeros((2, 2)), DT, FLOOR, braking, np.ones(2, bool), reach=30.0,
+                                yields=yields)
+    assert capped == 1
+    assert np.all(out[0] == 0.0)
+    assert out[1] @ (q[1] - q[0]) > 0  # the other one gets out of the way
+
+
+def test_pairs_apart_slow_or_inactive_are_left_alone():
+    q = np.array([[0.0, 0.0], [40.0, 0.0], [0.0, 5.0]])
+    p = np.array([[3.0, 0.0], [-3.0, 0.0], [0.0, -3.0]])
+    braking = Braking.uniform(3, lag=0.05, decel=4.0)
+    active = np.array([True, True, False])  # the close one (2) is out of the game
+    out, capped = limit_closing(q, p, np.zeros((3, 2)), DT, FLOOR, braking, active, reach=20.0)
+    assert capped == 0 and np.all(out == 0.0)

@@ -370,7 +370,6 @@ class Flight:
             sessions = self.sessions
             for i in np.flatnonzero(roster.streaming & active):
                 sessions[i].send_setpoint(vl[i], al[i])
-        self.stall.sent()
         self.cycle.sent(t_eff, result)
         self.stats.ages(now - snap.sample_t[active & fresh])
         self.outputs.publish(snap.ned, snap.vel, fresh, now - snap.sample_t)

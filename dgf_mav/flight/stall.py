@@ -37,15 +37,16 @@ class StallWatch:
     def reset(self) -> None:
         self._last = time.monotonic()
 
-    def sent(self) -> None:
-        """End of a cycle (whether anything was sent or not: the loop ran)."""
-        self._last = time.monotonic()
-
     def check(self) -> None:
-        """Start of a cycle: was the previous one too long ago?"""
+        """Start of a cycle: did the previous one start too long ago? Start to start, not end to
+        start: a process suspended in the middle of a cycle (SIGSTOP, a VM pause) ends that cycle
+        late, and an end-to-start gap would then look short while the next cycle judged every
+        vehicle stale on the suspension's age, never calling it a stall."""
+        now = time.monotonic()
         if self._last is None:
             return
-        gap = time.monotonic() - self._last
+        gap = now - self._last
+        self._last = now
         self.worst_gap_s = max(self.worst_gap_s, gap)
         self.check_gap(gap)
 

@@ -14,13 +14,14 @@ from dgf_mav.link.urls import Endpoint
 from dgf_mav.mission import load_mission
 from mock_autopilot.swarm import MockSwarm
 
-from .conftest import MISSIONS, free_udp_base
+from .conftest import IN_PROCESS_SCALE, MISSIONS, free_udp_base
 
 pytestmark = pytest.mark.slow
 # The flight and the mock share this process and so one core: N=8 at 4x needed all of it and
-# failed on a busy host; N=4 at 3x needs about 0.4 of it and still queues at both holes.
+# failed on a busy host; N=4 still queues at both holes. At 3x a 0.35 s host hiccup in CI was
+# longer than the mock's 1 s offboard-loss timeout scaled (a stall abort): 2x leaves 0.5 s.
 N = 4
-SCALE = 3.0
+SCALE = IN_PROCESS_SCALE
 
 
 class Recorder:

@@ -244,18 +244,20 @@ METRIC_KEYS = ("success", "passed", "passage_time_s", "min_pair_distance_m", "co
                "max_hole_occupancy", "per_hole", "in_target", "max_speed_ms")
 
 
-# Collision is closer than vehicle.width (2 m); 1.25x that is the bar a tier flight must keep.
-MIN_PAIR_M = 2.5
+# Collision is closer than vehicle.width (2 m). The separation barrier keeps real flights at
+# 4.1-4.7 m on truth (README); before it they came to 2.9-4.0 m. 3.5 m is the bar a tier
+# flight must keep: it fails if the barrier stops working, and leaves room for the runs'
+# spread on a busy 2-core host (the 4.0 m target is a benchmark figure).
+MIN_PAIR_M = 3.5
 
 
 def assert_flight_succeeded(m: dict, n: int) -> None:
     """Success judged on the simulator's truth: every UAV through a hole, 0 collisions, 0 wall
     contacts, at most one UAV per hole, no vehicle faster than max_speed + 10 %, and the pair
-    distance kept clear of the vehicle width with a margin (``MIN_PAIR_M``). Every metric present
-    on both the estimates and truth.
+    distance at least ``MIN_PAIR_M``. Every metric present on both the estimates and truth.
 
-    The separation *target* on real SITL is d − δ-like (4.0 m and more); what real PX4/ArduCopter
-    reach today is a benchmark figure (benchmarks/sitl_flights.py), not a pass/fail bar here."""
+    The separation *target* on real SITL is 4.0 m and more; what real PX4/ArduCopter reach
+    is a benchmark figure (benchmarks/sitl_flights.py), not a pass/fail bar here."""
     from dgf_mav.mission import load_mission
 
     for key in METRIC_KEYS:

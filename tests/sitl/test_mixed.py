@@ -4,8 +4,7 @@ of ``fly`` against the same swarm, checked by an independent observer on simulat
 
 The tests share one swarm (a cold ArduCopter needs 30-45 s before GUIDED) and run in file
 order: the flight lands it, the abort leaves it holding (the observer lands it after), the
-kill hands it to its failsafes (the swarm is discarded after). The flight and the kill are in
-the long tier (CI budget); the abort runs in CI on a swarm of its own.
+kill hands it to its failsafes (the swarm is discarded after). All three run in CI.
 """
 from __future__ import annotations
 
@@ -73,7 +72,6 @@ def _land(ports: list[int], timeout: float = 90.0) -> None:
 
 
 @pytest.mark.sitl("px4", "ardupilot")
-@pytest.mark.long  # ~2 min of real time on top of the abort and kill -9 flights on the same swarm (CI budget)
 @pytest.mark.timeout(480)
 def test_mixed_4_px4_4_ardupilot_two_holes(tmp_path: Path, sitl_swarms) -> None:
     swarm = _swarm(sitl_swarms)
@@ -125,7 +123,6 @@ def test_operator_abort_leaves_every_real_vehicle_holding(tmp_path: Path, sitl_s
         assert settled is not None and settled <= HOLD_WAIT_S, f"udp {o.port} still moving {HOLD_WAIT_S:g} s after"
 
 
-@pytest.mark.long  # CI budget: kill -9 of fly is also tested on the mock (tests/hardening/test_kill9.py)
 @pytest.mark.sitl("px4", "ardupilot")
 @pytest.mark.timeout(420)
 def test_kill9_of_fly_leaves_real_vehicles_to_their_failsafes(tmp_path: Path, sitl_swarms) -> None:

@@ -1,10 +1,8 @@
 """Real PX4 SIH: the paper's mission flown by one command (``fly --px4``), N = 4 and N = 8.
 
-Both are in the long tier: on this 2-core host real PX4 touched a hole's edge on truth in 1 of 3
-N=4 runs (its position estimate 0.3 m off across the axis on top of a passer crossing 0.4 m off
-it); N=8 missed deadlines on a loaded host (loop p99 110-420 ms: wall contacts, a stall abort). They
-assert the done-when and fail while those gaps last; in CI real PX4 flies in the mixed swarm's abort
-(tests/sitl/test_mixed.py)."""
+N=8 runs in CI: with the separation barrier and passers never pushed sideways, 5 of 5 runs on
+this host were clean (truth minimum pair 4.14-4.49 m). N=4 is in the long tier (CI budget: N=8
+covers what it does)."""
 from __future__ import annotations
 
 import os
@@ -38,7 +36,6 @@ def test_px4_n4_two_holes_flown_by_fly_px4(tmp_path: Path, sitl_swarms) -> None:
     assert code == 0, output
 
 
-@pytest.mark.long
 @pytest.mark.sitl("px4")
 @pytest.mark.timeout(420)
 def test_px4_n8_two_holes_flown_by_fly_px4(tmp_path: Path, sitl_swarms) -> None:

@@ -9,10 +9,15 @@ reason and the counters end up in ``metrics.json`` (``link.rejected``).
 Vehicle time (``time_boot_ms``) orders samples, so one datagram with a far-future stamp would
 make every genuine sample after it look old and be discarded, and one with a stamp near zero
 would look like a reboot and re-baseline the clock. A discontinuity is therefore only
-believed once several samples agree on it *and* the old timeline has gone quiet
-(:class:`VehicleClock`): a real reboot silences the old clock for the boot time (PX4: ~0.6 s
-to the first LOCAL_POSITION_NED) and then streams the new one steadily, while forged samples
-interleaved with a live stream never qualify.
+believed once the samples on the new timeline have streamed like a clock for a while (each
+one ahead of the last by about the time between them, for ``confirm_span_s``) *and* the old
+timeline has gone quiet (:class:`VehicleClock`): a real reboot silences the old clock for the
+boot time (PX4: ~0.6 s to the first LOCAL_POSITION_NED) and then streams the new one steadily.
+Forged samples interleaved with a live stream never qualify, and random forged stamps do not
+line up into a steady clock even while a loaded host delays the genuine stream: with the
+looser rule (three samples in order, any spacing) a fuzzer's near-zero stamps, arriving
+while a 3x in-process flight was 0.13 s late on one vehicle, passed for a reboot and put
+that vehicle behind the wall in the record.
 """
 from __future__ import annotations
 
@@ -49,6 +54,7 @@ class _Candidate:
     vehicle_t: float
     arrival_t: float
     count: int
+    first_arrival_t: float
 
 
 class VehicleClock:
@@ -62,11 +68,13 @@ class VehicleClock:
     """
 
     def __init__(self, *, slack_s: float = 5.0, confirm: int = 3, confirm_window_s: float = 2.0,
-                 quiet_s: float = 0.4) -> None:
+                 quiet_s: float = 0.4, confirm_span_s: float = 0.3, step_slack_s: float = 0.25) -> None:
         self.slack_s = slack_s
         self.quiet_s = quiet_s
         self.confirm = confirm
         self.confirm_window_s = confirm_window_s
+        self.confirm_span_s = confirm_span_s
+        self.step_slack_s = step_slack_s
         self.last_vehicle_t = -math.inf
         self.last_arrival_t = -math.inf
         self._candidate: _Candidate | None = None
@@ -86,13 +94,14 @@ class VehicleClock:
 
     def _discontinuity(self, vehicle_t: float, now: float) -> str:
         c = self._candidate
-        if c is not None and 0.0 < vehicle_t - c.vehicle_t <= (now - c.arrival_t) + self.slack_s \
+        if c is not None and 0.0 < vehicle_t - c.vehicle_t <= (now - c.arrival_t) + self.step_slack_s \
                 and now - c.arrival_t <= self.confirm_window_s:
             c.count += 1
             c.vehicle_t, c.arrival_t = vehicle_t, now
         else:
-            c = self._candidate = _Candidate(vehicle_t, now, 1)
-        if c.count >= self.confirm and now - self.last_arrival_t >= self.quiet_s:
+            c = self._candidate = _Candidate(vehicle_t, now, 1, now)
+        if c.count >= self.confirm and now - c.first_arrival_t >= self.confirm_span_s \
+                and now - self.last_arrival_t >= self.quiet_s:
             self._candidate = None
             backwards = vehicle_t < self.last_vehicle_t
             self._accept(vehicle_t, now)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import random
 
 import numpy as np
 import pytest
@@ -36,9 +37,29 @@ def test_clock_ignores_lone_jumps_and_confirms_a_real_reboot() -> None:
     assert c.check(0.1, 10.05) == "jump"  # near zero while the real stream lives
     assert c.check(0.12, 10.06) == "jump" and c.check(0.14, 10.07) == "jump"  # live stream: not quiet
     assert c.check(100.1, 10.1) == "ok"
-    # reboot: the old clock stops, the new one streams after a boot pause
-    verdicts = [c.check(0.6 + k * 0.02, 12.8 + k * 0.02) for k in range(4)]
-    assert verdicts[:2] == ["jump", "jump"] and verdicts[2] == "reboot" and verdicts[3] == "ok"
+    # reboot: the old clock stops, the new one streams after a boot pause; believed once it has
+    # streamed steadily for 0.3 s
+    verdicts = [c.check(0.6 + k * 0.02, 12.8 + k * 0.02) for k in range(20)]
+    first = verdicts.index("reboot")
+    assert set(verdicts[:first]) == {"jump"} and 0.3 <= first * 0.02 < 0.4
+    assert set(verdicts[first + 1:]) == {"ok"}
+
+
+def test_random_stamps_while_the_real_stream_is_late_are_not_a_reboot() -> None:
+    # A fuzzer's near-zero and far-future stamps, 80 a second, through a 1.5 s gap of the
+    # genuine stream (a loaded host): never a reboot or a resync, and the stream resumes. (With
+    # "three in order, any spacing" 4 of these 6 seeds passed for a reboot.)
+    for seed in range(6):
+        rng = random.Random(seed)
+        c = VehicleClock()
+        for k in range(50):
+            assert c.check(100.0 + k * 0.02, 10.0 + k * 0.02) == "ok"
+        verdicts = set()
+        for k in range(120):
+            t = rng.uniform(0.0, 0.5) if rng.random() < 0.5 else rng.uniform(1e5, 4e6)
+            verdicts.add(c.check(t, 11.0 + k * 0.0125))
+        assert verdicts == {"jump"}, seed
+        assert c.check(102.6, 12.6) == "ok"
 
 
 async def test_session_rejects_counts_and_keeps_the_genuine_stream() -> None:

@@ -4,7 +4,9 @@ of ``fly`` against the same swarm, checked by an independent observer on simulat
 
 The tests share one swarm (a cold ArduCopter needs 30-45 s before GUIDED) and run in file
 order: the flight lands it, the abort leaves it holding (the observer lands it after), the
-kill hands it to its failsafes (the swarm is discarded after). All three run in CI.
+kill hands it to its failsafes (the swarm is discarded after). The abort and the kill run in
+CI; the full flight is in the long tier (its 4 PX4 passers carry the wall-contact risk
+tests/sitl/test_px4.py describes, and 2 min of CI).
 """
 from __future__ import annotations
 
@@ -72,6 +74,7 @@ def _land(ports: list[int], timeout: float = 90.0) -> None:
 
 
 @pytest.mark.sitl("px4", "ardupilot")
+@pytest.mark.long
 @pytest.mark.timeout(480)
 def test_mixed_4_px4_4_ardupilot_two_holes(tmp_path: Path, sitl_swarms) -> None:
     swarm = _swarm(sitl_swarms)

@@ -55,7 +55,8 @@ def test_sigstop_sigcont_of_fly_is_a_stall_then_a_safe_stop(tmp_path) -> None:
     events = read_events(out)
     kinds = [e["kind"] for e in events]
     assert m["aborted"] == "stall" and m["loop"]["stalls"] == 1 and m["success"] is False, (
-        m["aborted"], m["loop"], m["excluded"], [e for e in events if e["kind"] not in ("vehicle_waiting", "origin")][-40:])
+        m["aborted"], m["loop"], m["excluded"],
+        [e for e in events if e["kind"] not in ("vehicle_waiting", "origin")][-40:])
     assert "stall" in kinds and "hold" in kinds[kinds.index("stall"):]
     stall = events[kinds.index("stall")]
     assert stall["gap_s"] > 2.0  # what was measured is the pause, not a cycle's run time

@@ -1,7 +1,7 @@
 """Real PX4 SIH: the paper's mission flown by one command (``fly --px4``), N = 4 and N = 8.
 
 Both are in the long tier. With the separation barrier and passers never pushed sideways, real
-PX4 N=8 flew 5 of 6 runs clean on this host (truth minimum pair 4.13-4.49 m); in the sixth, a
+PX4 N=8 flew 5 of 6 runs clean on this host (truth minimum pair 4.14-4.49 m); in the sixth, a
 CI run, a passer touched a hole's edge on truth while its estimate had it clear (PX4 SIH's
 position estimate is 0.3-0.5 m off its truth; a 2 m vehicle in a 3.6 m hole has 0.8 m). They
 assert the done-when and fail while that gap lasts; in CI real PX4 flies in the mixed swarm's

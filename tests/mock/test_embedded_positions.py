@@ -22,8 +22,6 @@ async def test_embedded_mock_gets_a_positions_file_and_stands_there(tmp_path):
     mission = load_mission(MISSION)
     expected = initial_positions(mission, n=3)
     async with EmbeddedSwarm(MISSION, 3, out_dir=tmp_path) as swarm:
-        cmdline = Path(f"/proc/{swarm.process.pid}/cmdline").read_bytes().split(b"\0")
-        assert b"--positions" in cmdline and b"--spawn" not in cmdline
         written = json.loads((tmp_path / POSITIONS_FILE).read_text())
         assert np.allclose(written, expected)
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -40,6 +38,10 @@ async def test_embedded_mock_gets_a_positions_file_and_stands_there(tmp_path):
                             gpi = msg
         finally:
             sock.close()
+        # Read once the mock has spoken: straight after the spawn the child may still be inside
+        # execve, when /proc/PID/cmdline reads empty (seen once in CI).
+        cmdline = Path(f"/proc/{swarm.process.pid}/cmdline").read_bytes().split(b"\0")
+        assert b"--positions" in cmdline and b"--spawn" not in cmdline
     o = mission.origin
     north, east, _ = pymap3d.geodetic2ned(gpi.lat / 1e7, gpi.lon / 1e7, o.alt, o.lat, o.lon, o.alt)
     assert (north, east) == pytest.approx(tuple(expected[2]), abs=0.02)

@@ -157,6 +157,7 @@ class MockSwarm:
             count=count, bind_host=host, host=gcs_host, port=gcs_port, local_port_base=gcs_local_port_base,
             codec=self._codec, on_datagram=self._gcs_inbound)
         self.alive = [True] * count
+        self.muted = [False] * count  # downlink dead: hears the ground, says nothing
         self.partners: list[Address] = [(remote_host, base_port + i) for i in range(count)]
         self._latched = [False] * count
         self.counters: Counter[str] = Counter()
@@ -275,6 +276,9 @@ class MockSwarm:
     def _send(self, i: int, msgs: list[mavlink.MAVLink_message]) -> None:
         if not self._transports:
             return
+        if self.muted[i]:
+            self.counters["tx_while_muted"] += len(msgs)
+            return
         transport = self._transports[i]
         addr = self.partners[i]
         codec = self.codecs[i]
@@ -346,6 +350,11 @@ class MockSwarm:
     def kill(self, i: int) -> None:
         """Vehicle ``i`` goes silent both ways (a crashed or powered-off autopilot)."""
         self.alive[i] = False
+
+    def mute(self, i: int, muted: bool = True) -> None:
+        """Vehicle ``i`` keeps hearing and obeying the ground but sends nothing on its link (a
+        failed downlink radio): the ground sees it go silent while it flies on."""
+        self.muted[i] = muted
 
     def reboot(self, i: int) -> None:
         """Power-cycle vehicle ``i``: state reset on the ground at its spawn, boot delays again."""

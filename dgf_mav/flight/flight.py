@@ -349,7 +349,10 @@ class Flight:
         t_eff = now + self.fleet.uplink_estimate(now)
         age = now - snap.arrival_t
         fresh = age <= self.mission.safety.stale_after_s
-        roster.watch(self.sessions, fresh, age, judge_modes=self.phase in ("climb", "dgf"))
+        went_stale = roster.watch(self.sessions, fresh, age, judge_modes=self.phase in ("climb", "dgf"))
+        for i in went_stale if self.phase in ("climb", "dgf") else ():
+            # Unheard is not unhearing: a vehicle whose downlink died still takes a mode change.
+            self.supervisor.spawn(quietly(self.sessions[i].set_mode(Mode.HOLD)), f"stale-hold {i}")
         for i in roster.low_battery(self.sessions, self.mission.safety.min_battery_pct):
             # Out of the game, held where it is (the others treat it as an obstacle) rather than
             # left to the offboard-loss failsafe, which on PX4 descends through the swarm.

@@ -2,7 +2,7 @@
 excluded and why), and the rule that takes a vehicle out.
 
 Why vehicles are never re-admitted: a vehicle that went stale or left OFFBOARD has been flying
-on its own failsafe; putting it back into a swarm that moved on without it would place it
+unobserved (told to hold, or on its own failsafe); putting it back into a swarm that moved on without it would place it
 wherever its failsafe left it, inside the others' separation margins. It is reported back
 (``vehicle_back``) and held out.
 """
@@ -46,13 +46,18 @@ class Roster:
         self._emit(kind, uav=i, reason=reason, excluded=True, **data)
 
     def watch(self, sessions: Sequence[VehicleSession], fresh: np.ndarray, ages: np.ndarray, *,
-              judge_modes: bool) -> None:
-        """Exclude vehicles that went stale or (once flying by setpoints) left OFFBOARD."""
+              judge_modes: bool) -> list[int]:
+        """Exclude vehicles that went stale or (once flying by setpoints) left OFFBOARD.
+
+        Returns the vehicles that went stale this cycle: the flight tells them to hold, since
+        silence is often a dead downlink on a vehicle that still hears us, and left alone it
+        would fly on at its last setpoint (ArduCopter for GUID_TIMEOUT, 3 s) or, on PX4, fall
+        to an offboard-loss failsafe that may descend through the swarm."""
         if not self.in_flight.any():
-            return
-        stale = self.in_flight & ~self.excluded & ~fresh
-        for i in np.flatnonzero(stale):
-            self.exclude(int(i), "stale", age_s=round(float(ages[i]), 3))
+            return []
+        stale = [int(i) for i in np.flatnonzero(self.in_flight & ~self.excluded & ~fresh)]
+        for i in stale:
+            self.exclude(i, "stale", age_s=round(float(ages[i]), 3))
         if judge_modes:
             for s in sessions:
                 i = s.index
@@ -65,6 +70,7 @@ class Roster:
             if self.reason[i] == "stale":
                 self._reported_back[i] = True
                 self._emit("vehicle_back", uav=int(i), held_out=True)
+        return stale
 
     def low_battery(self, sessions: Sequence[VehicleSession], min_pct: float) -> list[int]:
         """Vehicles in flight and in the game whose reported battery fell below ``min_pct``:

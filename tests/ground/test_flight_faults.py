@@ -57,7 +57,9 @@ def _setup(tmp_path, n: int = N):
     return swarm, flight, recorder
 
 
-async def test_silent_vehicle_is_excluded_and_the_rest_finish_with_pause_and_commands(tmp_path) -> None:
+async def test_silent_vehicle_is_excluded_told_to_hold_and_the_rest_finish_with_pause_and_commands(tmp_path) -> None:
+    """Vehicle 3's downlink dies mid-crossing while it still hears us: it is excluded as stale and
+    the hold it is sent stops it where it is, rather than it flying on at its last setpoint."""
     swarm, flight, rec = _setup(tmp_path)
     async with swarm:
         run = asyncio.create_task(flight.run())
@@ -70,7 +72,11 @@ async def test_silent_vehicle_is_excluded_and_the_rest_finish_with_pause_and_com
         assert flight.mission_t == pytest.approx(t_paused, abs=0.2)
         flight.command("resume")
         await until(lambda: flight.mission_t > 15.0, 60, "mission time 15 s")
-        swarm.kill(3)
+        swarm.mute(3)
+        await until(lambda: "stale" in rec.kinds(), 10, "the stale exclusion")
+        await until(lambda: swarm.state(3).mode_name == "AUTO.LOITER", 10, "vehicle 3 in hold")
+        await until(lambda: np.linalg.norm(swarm.state(3).velocity) < 0.2, 20, "vehicle 3 at rest")
+        assert not run.done() and -swarm.state(3).position[2] > 5.0  # held in the air, mid-flight
         metrics = await asyncio.wait_for(run, 240)
     assert metrics["excluded"] == [{"uav": 3, "reason": "stale"}]
     assert metrics["passed"] == N - 1

@@ -178,7 +178,7 @@ def run_fly(args: argparse.Namespace) -> int:
               f"{truth['wall_crashes']}, top speed {truth['max_speed_ms']} m/s"
               f" (judged on {metrics.get('judged_on', 'truth')})")
     if metrics.get("excluded"):
-        listed = ", ".join(f"{e['uav']} ({e['reason']})" for e in metrics["excluded"])
+        listed = ", ".join(f"UAV {e['uav']} ({e['reason']})" for e in metrics["excluded"])
         print(f"  excluded: {listed}")
     if metrics.get("aborted"):
         print(f"  aborted: {metrics['aborted']}")

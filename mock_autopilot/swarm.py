@@ -352,8 +352,7 @@ class MockSwarm:
         self.alive[i] = False
 
     def mute(self, i: int, muted: bool = True) -> None:
-        """Vehicle ``i`` keeps hearing and obeying the ground but sends nothing on its link (a
-        failed downlink radio): the ground sees it go silent while it flies on."""
+        """Vehicle ``i`` hears and obeys the ground but sends nothing (a failed downlink radio)."""
         self.muted[i] = muted
 
     def reboot(self, i: int) -> None:
@@ -374,19 +373,12 @@ class MockSwarm:
         return self.frames.mission_position()
 
     def state(self, i: int) -> VehicleState:
-        v = self.vehicles[i]
-        ph = self.physics
-        pos = self.frames.mission_position()[i]
+        v, ph = self.vehicles[i], self.physics
         return VehicleState(
-            sysid=v.sysid,
-            position=tuple(float(c) for c in pos),  # type: ignore[arg-type]
+            sysid=v.sysid, position=tuple(float(c) for c in self.frames.mission_position()[i]),  # type: ignore[arg-type]
             local_position=tuple(float(c) for c in ph.pos[i]),  # type: ignore[arg-type]
             velocity=tuple(float(c) for c in ph.vel[i]),  # type: ignore[arg-type]
-            mode=v.mode,
-            mode_name=v.mode_name,
-            armed=v.armed,
-            landed=v.landed,
-            alive=self.alive[i],
+            mode=v.mode, mode_name=v.mode_name, armed=v.armed, landed=v.landed, alive=self.alive[i],
             sim_time=ph.time,
         )
 
@@ -394,8 +386,7 @@ class MockSwarm:
         """Counters of vehicle ``i``: decode drops, refusals, handled messages, datagrams."""
         out = dict(self.codecs[i].stats.as_dict())
         out.update(self.vehicles[i].counters)
-        out["tx_datagrams"] = self.tx[i]
-        out["rx_datagrams"] = self.rx[i]
+        out["tx_datagrams"], out["rx_datagrams"] = self.tx[i], self.rx[i]
         if self.gcs is not None:
             out.update(self.gcs.stats(i))
         return out

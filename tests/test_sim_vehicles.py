@@ -87,3 +87,27 @@ def test_bad_vehicle_options_are_one_line_and_exit_2(args, needle, tmp_path):
     assert proc.returncode == 2
     assert needle in proc.stderr
     assert len(proc.stderr.strip().splitlines()) <= 2  # argparse's usage line + the error
+
+
+@pytest.mark.parametrize("seed", [1, 5])
+def test_passers_hold_the_axis_on_a_vehicle_whose_reported_velocity_is_biased(tmp_path, seed) -> None:
+    """PX4 SIH reports a velocity its own position does not follow (about 0.25 m/s over ~3 s):
+    flying that estimate, a passer drifts while its velocity reads steady. The axis pull must
+    still bring every passer to the plane on the axis: mean offset within 0.1 m (the pull at
+    ω = 1 rad/s left 0.13-0.15 m on these seeds, and up to 0.4 m on real PX4), none beyond 0.25 m."""
+    from dgf_mav.analysis.crossings import crossing_table
+
+    out = tmp_path / "run"
+    metrics = run_sim(TWO_HOLES, seed=seed, out_dir=out, vehicle="px4_sih", link=LinkModel(report_bias=0.25))
+    assert metrics["success"] and metrics["wall_crashes"] == 0 and metrics["collisions"] == 0
+    offsets = [abs(r["est_offset"]) for r in crossing_table(out)]
+    assert len(offsets) == TWO_HOLES.swarm.count
+    assert np.mean(offsets) <= 0.10 and max(offsets) <= 0.25, offsets
+
+
+def test_a_report_bias_out_of_range_is_refused() -> None:
+    with pytest.raises(ValueError, match="report bias"):
+        LinkModel(report_bias=3.0)
+    r = subprocess.run([sys.executable, "-m", "dgf_mav", "sim", str(ROOT / "missions" / "two_holes.yaml"),
+                        "--vehicle", "px4_sih", "--report-bias", "-1"], capture_output=True, text=True)
+    assert r.returncode == 2 and "--report-bias" in r.stderr and "Traceback" not in r.stderr

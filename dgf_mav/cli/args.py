@@ -53,6 +53,14 @@ def milliseconds(text: str) -> float:
     return value
 
 
+def speed_spread(text: str) -> float:
+    """A velocity std in m/s, 0-2: more is no longer an estimator error but a broken one."""
+    value = _number(text, "a speed in m/s")
+    if not 0.0 <= value <= 2.0:
+        raise argparse.ArgumentTypeError(f"must be within 0-2 m/s, got {text}")
+    return value
+
+
 def default_out_dir(mission_name: str) -> Path:
     """``runs/<mission>-<UTC timestamp>/`` so repeated runs never overwrite each other."""
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")

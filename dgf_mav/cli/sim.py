@@ -6,7 +6,15 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from dgf_mav.cli.args import add_common, default_out_dir, fraction, milliseconds, positive_float, positive_int
+from dgf_mav.cli.args import (
+    add_common,
+    default_out_dir,
+    fraction,
+    milliseconds,
+    positive_float,
+    positive_int,
+    speed_spread,
+)
 from dgf_mav.cli.console import progress_reporter, summary_lines
 from dgf_mav.errors import InputError
 
@@ -40,6 +48,9 @@ def add_vehicle_args(p: argparse.ArgumentParser) -> None:
                    help="independent loss of each telemetry sample and setpoint (0-1)")
     v.add_argument("--predictor", choices=("model", "lag", "cv", "none"), default="model",
                    help="the flight's state predictor (default model)")
+    v.add_argument("--report-bias", type=speed_spread, default=0.0, metavar="M/S",
+                   help="std of the vehicles' reported velocity against their own motion, correlated "
+                        "over 3 s (real PX4 SIH: about 0.2; default 0)")
 
 
 def vehicle_options(args: argparse.Namespace) -> dict[str, Any]:
@@ -53,7 +64,11 @@ def vehicle_options(args: argparse.Namespace) -> dict[str, Any]:
         load_response(args.vehicle)
     except ValueError as err:
         raise InputError(f"--vehicle: {err}") from None
-    link = LinkModel(age=args.telemetry_age / 1000.0, uplink=args.uplink / 1000.0, loss=args.loss)
+    try:
+        link = LinkModel(age=args.telemetry_age / 1000.0, uplink=args.uplink / 1000.0, loss=args.loss,
+                         report_bias=args.report_bias)
+    except ValueError as err:
+        raise InputError(f"--vehicle: {err}") from None
     return {"vehicle": args.vehicle, "link": link, "predictor": args.predictor}
 
 

@@ -34,9 +34,9 @@ from dgf_mav.core.obstacles import IN_HOLE_DEPTH, Scene
 
 __all__ = ["AxisTracker", "LaneConfig", "Pipeline", "predicted_clearance"]
 
-# A passer's pull onto its hole's axis before the wall (Pipeline.onto_axis): ω = 1 rad/s, ζ = 1.
-AXIS_KP = 1.0  # 1/s²
-AXIS_KD = 2.0  # 1/s
+# A passer's pull onto its hole's axis before the wall (Pipeline.onto_axis): ω = 2 rad/s, ζ = 1.
+AXIS_KP = 4.0  # 1/s²
+AXIS_KD = 4.0  # 1/s
 AXIS_ACCEL_MAX = 2.0  # m/s², at most what the σ1 pull itself gives at pass_gain 2
 
 
@@ -203,7 +203,15 @@ class Pipeline:
         frequency of ~0.45 rad/s at ζ ≈ 0.6: a passer granted near the edge of the opening and
         drifting across it overshoots the axis by about its lateral speed times a second, which
         on a vehicle with PX4's sluggish response put it into the far edge of a 3.6 m hole. A PD
-        with ω = 1 rad/s, ζ = 1 settles within the last ten metres without overshoot."""
+        with ζ = 1 settles without overshoot.
+
+        Why ω = 2 rad/s and not 1: real PX4 SIH reports a velocity its own position does not
+        follow (0.13-0.29 m/s std, ~3 s correlation). :class:`AxisTracker` finds that bias a
+        second late, and what is left pushes the passer off the axis by about
+        (1 + KD·τ)/KP times the bias's rate: at ω = 1 real passers crossed the plane up to
+        0.4 m off by estimate (0.7 m by truth, 0.1 m from the edge); at ω = 2, 0.05-0.11 m on
+        average and at least 0.42 m from the edge by truth. The response profiles' lags (PX4
+        0.55 s, ArduCopter 0.81 s) leave it stable (``dgf-mav sim --vehicle ... --report-bias``)."""
         t = self.tangent[holes]
         now = np.einsum("ij,ij->i", u_gamma, t)
         want = np.clip(-(AXIS_KP * e + AXIS_KD * v), -AXIS_ACCEL_MAX, AXIS_ACCEL_MAX)

@@ -65,17 +65,30 @@ class IdealSwarm:
 @dataclass(frozen=True)
 class LinkModel:
     """What the MAVLink link does to the loop: telemetry ``age`` when it reaches the ground,
-    ``uplink`` delay of a setpoint, independent loss of each telemetry sample and setpoint."""
+    ``uplink`` delay of a setpoint, independent loss of each telemetry sample and setpoint;
+    and what the vehicle's estimator adds to what it reports: ``report_bias`` (std, m/s per
+    horizontal axis, correlated over ``report_bias_s``) of its velocity against the rate of its
+    own position.
+
+    Why the bias: real PX4 SIH reports a velocity its own position does not follow, 0.13-0.29
+    m/s std per axis over ~3 s (benchmarks/crossings.py --bias; ArduCopter SITL 0.01). The
+    autopilot flies that estimate, so the vehicle drifts at minus the bias while reporting
+    the setpoint. The mock's and the plain sim's estimates are consistent, and passers there
+    crossed the wall plane within 0.05 m of the axis where real PX4 crossed up to 0.4 m off."""
 
     age: float = 0.03
     uplink: float = 0.01
     loss: float = 0.0
+    report_bias: float = 0.0
+    report_bias_s: float = 3.0
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.age <= 1.0 and 0.0 <= self.uplink <= 1.0):
             raise ValueError("latencies must be within 0-1 s")
         if not 0.0 <= self.loss < 1.0:
             raise ValueError("loss must be within 0-1 (exclusive)")
+        if not (0.0 <= self.report_bias <= 2.0 and 0.1 <= self.report_bias_s <= 60.0):
+            raise ValueError("report bias must be within 0-2 m/s, its correlation 0.1-60 s")
 
 
 class ResponseSwarm:
@@ -121,6 +134,8 @@ class ResponseSwarm:
         self._known = (phys.pos.copy(), phys.vel.copy(), np.zeros(n))  # what the ground last heard
         self._pending: deque[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = deque()
         self._t = 0.0
+        self._bias = np.zeros((n, 3))  # reported minus true velocity (horizontal), the estimator's
+        self._flown = np.zeros((n, 3))  # the velocity setpoint the autopilot last took
         self.telemetry_lost = 0
         self.setpoints_lost = 0
 
@@ -179,7 +194,17 @@ class ResponseSwarm:
             now = self._t + k * step
             while self._pending and self._pending[0][0] <= now + 1e-9:
                 _, v_sp, a_ff, ok = self._pending.popleft()
-                phys.vel_sp[ok] = v_sp[ok]
+                self._flown[ok] = v_sp[ok]
                 phys.acc_sp[ok] = a_ff[ok]
+            if self.link.report_bias > 0.0:
+                self._drift_bias(step)
+            # The autopilot makes its *reported* velocity follow the setpoint: truth = that - bias.
+            phys.vel_sp[:] = self._flown - self._bias
             phys.step(step)
-            self._history.append((now + step, phys.pos.copy(), phys.vel.copy()))
+            self._history.append((now + step, phys.pos.copy(), phys.vel + self._bias))
+
+    def _drift_bias(self, dt: float) -> None:
+        """One exact Gauss-Markov step of the report bias (horizontal only)."""
+        phi = np.exp(-dt / self.link.report_bias_s)
+        noise = self.rng.standard_normal((len(self._bias), 2))
+        self._bias[:, :2] = phi * self._bias[:, :2] + self.link.report_bias * np.sqrt(1.0 - phi * phi) * noise

@@ -87,7 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gps-noise", type=float, default=0.0, metavar="M", help="GPS-like wander, metres")
     p.add_argument("--estimate-error", default="none", metavar="MODEL",
                    help="estimator error the vehicles fly on: px4_sih (as measured on PX4 SIH), none (default), "
-                        "or POS_M,VEL_MS[,CORRELATION_S]; the truth then streams as HIL_STATE_QUATERNION")
+                        "or POS_M,VEL_MS[,CORRELATION_S[,REPORT_BIAS_MS]]; the truth then streams as "
+                        "HIL_STATE_QUATERNION")
     p.add_argument("--lean", action="store_true", help="stream only HEARTBEAT, LOCAL_POSITION_NED and "
                    "GLOBAL_POSITION_INT (50 Hz): for big swarms")
     p.add_argument("--partner", choices=("first", "last"), default="first",

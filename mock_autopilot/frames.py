@@ -57,6 +57,10 @@ class Frames:
         row = self._lla[i]
         return float(row[0]), float(row[1]), float(row[2])
 
+    def reported_velocity(self, i: int) -> np.ndarray:
+        """Vehicle ``i``'s velocity as its estimator reports it: what it flies plus the report bias."""
+        return self.physics.vel[i] + self.physics.vel_bias[i]
+
     def true_velocity(self, i: int) -> np.ndarray:
         """Vehicle ``i``'s velocity where the simulator has it: the estimate minus its error."""
         if self.estimator is None:

@@ -82,6 +82,9 @@ class SwarmPhysics:
         self.pos_sp = np.zeros((n, 3))
         self.vel_sp = np.zeros((n, 3))
         self.acc_sp = np.zeros((n, 3))
+        # Reported minus flown velocity (mock_autopilot.estimate's report bias): the autopilot
+        # steers its reported velocity, so the vehicle flies every velocity target less this.
+        self.vel_bias = np.zeros((n, 3))
         self.yaw_mode = np.zeros(n, dtype=np.int8)
         self.yaw_sp = np.zeros(n)
         self.yaw_rate_sp = np.zeros(n)
@@ -161,6 +164,7 @@ class SwarmPhysics:
         p_gain = np.array([lim.xy_p, lim.xy_p, lim.z_p])
         v_target = np.where(mode == AXIS_POSITION, p_gain * (self.pos_sp - pos) + self.vel_sp, 0.0)
         v_target = np.where(mode == AXIS_VELOCITY, self.vel_sp, v_target)
+        v_target[:, :2] -= np.where(mode[:, :2] == AXIS_ACCEL, 0.0, self.vel_bias[:, :2])
         # Speed limits: horizontal norm, vertical asymmetric (NED: negative z is up).
         h = np.hypot(v_target[:, 0], v_target[:, 1])
         scale = np.minimum(1.0, self.xy_vel_max / np.maximum(h, 1e-9))

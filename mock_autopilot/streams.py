@@ -78,7 +78,7 @@ def attitude_quaternion(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
 
 def global_position_int(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
     lat, lon, alt = v.frames.lla(v.i)
-    vel = v.physics.vel[v.i]
+    vel = v.frames.reported_velocity(v.i)
     hdg = int(math.degrees(float(v.physics.yaw[v.i])) % 360 * 100)
     return mavlink.MAVLink_global_position_int_message(
         v.ms(now),
@@ -95,7 +95,7 @@ def global_position_int(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
 
 def local_position_ned(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
     p = v.physics.pos[v.i] + v.frames.noise[v.i]
-    vel = v.physics.vel[v.i]
+    vel = v.frames.reported_velocity(v.i)
     return mavlink.MAVLink_local_position_ned_message(
         v.ms(now), float(p[0]), float(p[1]), float(p[2]), float(vel[0]), float(vel[1]), float(vel[2])
     )
@@ -131,7 +131,7 @@ def highres_imu(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
 
 def odometry(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
     p = v.physics.pos[v.i] + v.frames.noise[v.i]
-    vel = v.physics.vel[v.i]
+    vel = v.frames.reported_velocity(v.i)
     q = _euler_to_quat(*v.physics.attitude(v.i))
     nan21 = [math.nan] * 21
     return mavlink.MAVLink_odometry_message(
@@ -187,7 +187,7 @@ def servo_output_raw(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
 
 
 def vfr_hud(v: "Vehicle", now: float) -> mavlink.MAVLink_message:
-    vel = v.physics.vel[v.i]
+    vel = v.frames.reported_velocity(v.i)
     speed = float(math.hypot(vel[0], vel[1]))
     heading = int(math.degrees(float(v.physics.yaw[v.i])) % 360)
     return mavlink.MAVLink_vfr_hud_message(

@@ -135,7 +135,7 @@ class MockSwarm:
         self.frames = Frames(self.physics, origin=origin, spawn_ne=spawn_ne)
         self._rng = np.random.default_rng(seed)
         self.gps_noise = gps_noise
-        self.estimator = EstimatorModel(count, as_estimate_error(estimate_error), self._rng)
+        self.estimator = EstimatorModel(count, as_estimate_error(estimate_error), self._rng, report_bias=self.physics.vel_bias)
         self.frames.estimator = self.estimator if self.estimator.active else None  # truth = physics - error
         self.faults_out = FaultInjector(loss=loss, delay_ms=delay_ms, jitter_ms=jitter_ms, duplicate=duplicate,
                                         seed=seed)

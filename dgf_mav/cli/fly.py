@@ -76,7 +76,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                       "0.2 s) or a profile YAML; default: each personality's identified profile")
     mock.add_argument("--mock-estimate-error", metavar="MODEL",
                       help="the mock's vehicles fly on an erring estimate and stream their truth: px4_sih (as "
-                      "measured on PX4 SIH: 0.2 m, 0.25 m/s, 2.5 s) or POS_M,VEL_MS[,CORRELATION_S]; default none")
+                      "measured on PX4 SIH: 0.2 m, 0.25 m/s, 2.5 s, report bias 0.2 m/s) or "
+                      "POS_M,VEL_MS[,CORRELATION_S[,REPORT_BIAS_MS]]; default none")
     mock.add_argument("--mock-delay", type=float, default=0.0, metavar="MS",
                       help="added network delay each way, mission milliseconds (divided by --time-scale on the wire)")
     add_common(p)

@@ -56,6 +56,8 @@ class ControlCycle:
         self.guidance = guidance
         self.n = n
         self.envelope: SafetyEnvelope | None = None  # set at climb-out, from where the vehicles are
+        self._trim = np.zeros((n, 2))  # the position hold's integral, per vehicle (m/s)
+        self._trim_anchor: np.ndarray | None = None  # the anchor it was built for
 
     @classmethod
     def for_mission(cls, mission: Mission, controller: Controller, predictor: Predictor, n: int) -> "ControlCycle":
@@ -78,12 +80,17 @@ class ControlCycle:
         active = x.active
         g = self.guidance
         if x.phase in ("arming", "climb") or (x.phase == "dgf" and x.paused):
-            anchor = x.hold_at if x.phase == "dgf" else x.anchor
-            v_sp[:, :2] = g.hold_xy(q_pred[:, :2], anchor)
+            anchor = np.asarray(x.hold_at if x.phase == "dgf" else x.anchor, dtype=float)
+            if self._trim_anchor is None or not np.array_equal(anchor, self._trim_anchor):
+                self._trim, self._trim_anchor = np.zeros((n, 2)), anchor.copy()  # a new hold
+            flying = x.in_flight & active
+            self._trim[flying] = g.hold_trim(self._trim[flying], q_pred[flying, :2], anchor[flying])
+            v_sp[:, :2] = g.hold_xy(q_pred[:, :2], anchor, self._trim)
             v_sp[:, 2] = g.vertical(alt_pred)
             if x.phase == "arming":
                 v_sp[~x.in_flight] = 0.0  # zero setpoints until armed (PX4 wants the stream first)
         elif x.phase == "dgf":
+            self._trim_anchor = None
             qh = np.where(active[:, None], q_pred[:, :2], x.ned[:, :2])
             ph = np.where(active[:, None], v_pred[:, :2], 0.0)
             out = self.controller.step(qh, ph, x.t_game, active)

@@ -38,7 +38,9 @@ class Limits:
     kp_alt: float = 1.0
     climb_speed: float = 2.0
     descent_speed: float = 1.5
-    kp_hold: float = 0.5
+    kp_hold: float = 1.0
+    ki_hold: float = 0.25  # critically damped with kp_hold on a vehicle that answers at once
+    hold_trim_max: float = 1.0  # m/s: the integral's bound, well above any estimator bias measured
     hold_speed: float = 1.0
 
 
@@ -56,9 +58,18 @@ class Guidance:
         climb = lim.kp_alt * (target - alt_pred)
         return -np.clip(climb, -lim.descent_speed, lim.climb_speed)
 
-    def hold_xy(self, q_pred: np.ndarray, anchor: np.ndarray) -> np.ndarray:
-        """Gentle horizontal position hold (climb-out: GPS wander must not drift vehicles into each other)."""
-        return clamp_norm(self.lim.kp_hold * (anchor - q_pred), self.lim.hold_speed)
+    def hold_xy(self, q_pred: np.ndarray, anchor: np.ndarray, trim: np.ndarray | None = None) -> np.ndarray:
+        """Horizontal position hold (climb-out, pause): GPS wander must not drift vehicles into
+        each other. ``trim`` is the hold's integral (:meth:`hold_trim`), without which a vehicle
+        whose reported velocity is biased settles bias/kp off its anchor (PX4 SIH: 0.9 m during a
+        climb-out at the former kp 0.5, a mock pair 1.6 m apart when the game started)."""
+        v = self.lim.kp_hold * (anchor - q_pred)
+        return clamp_norm(v if trim is None else v + trim, self.lim.hold_speed)
+
+    def hold_trim(self, trim: np.ndarray, q_pred: np.ndarray, anchor: np.ndarray) -> np.ndarray:
+        """One period of the hold's integral, bounded to ``hold_trim_max``."""
+        lim = self.lim
+        return clamp_norm(trim + lim.ki_hold * lim.dt * (anchor - q_pred), lim.hold_trim_max)
 
     def from_accel(self, v_pred: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Horizontal ``(v_sp, a_ff)`` from the core's accelerations."""

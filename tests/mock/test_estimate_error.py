@@ -63,7 +63,8 @@ async def test_without_an_error_model_there_is_no_truth_stream(ports, client_fac
         assert (lpos.x, lpos.y) == pytest.approx(truth[:2], abs=0.05)
 
 
-@pytest.mark.parametrize("text", ["px4", "0.2", "0.2,nan", "-1,0.2", "0.2,0.2,0", "a,b"])
+@pytest.mark.parametrize("text", ["px4", "0.2", "0.2,nan", "-1,0.2", "0.2,0.2,0", "a,b", "0.2,0.2,2,5",
+                                  "0.2,0.2,2,0.1,9"])
 def test_bad_estimate_error_is_a_one_line_error(text: str) -> None:
     with pytest.raises(ValueError) as err:
         parse_estimate_error(text)
@@ -73,3 +74,36 @@ def test_bad_estimate_error_is_a_one_line_error(text: str) -> None:
 def test_presets_and_explicit_values() -> None:
     assert not PRESETS["none"].active and PRESETS["px4_sih"].active
     assert parse_estimate_error("0.1,0.3,4") == EstimateError(0.1, 0.3, 4.0)
+    assert parse_estimate_error("0.1,0.3,4,0.2") == EstimateError(0.1, 0.3, 4.0, 0.2)
+    assert PRESETS["px4_sih"].report_bias_ms > 0 and EstimateError(report_bias_ms=0.2).active
+
+
+async def test_the_report_bias_makes_the_reported_velocity_disagree_with_the_reported_position(
+        ports, client_factory) -> None:
+    """PX4 SIH's estimator reports a velocity its own position does not follow; the mock's px4_sih
+    model does too: LOCAL_POSITION_NED's velocity minus the rate of its position, over 1 s,
+    spreads by the report bias (0.2 m/s), where a consistent estimate gives ~0."""
+    base, local = ports(1)
+    async with MockSwarm(count=1, base_port=base, local_port_base=local, boot=FAST_BOOT, time_scale=SCALE,
+                         estimate_error="px4_sih", seed=5) as swarm:
+        c = await client_factory(base, vehicle_port=local)
+        await c.wait("HEARTBEAT")
+        task = await offboard_climb(swarm, c, (0.0, 0.0, -1.0), above_m=2.0)
+        try:
+            start = len(c.messages["LOCAL_POSITION_NED"])
+            await swarm.wait_for(lambda: swarm.sim_time > 25.0, timeout=60, what="25 simulated seconds")
+        finally:
+            task.cancel()
+    rows = np.array([(m.time_boot_ms / 1e3, m.x, m.y, m.vx, m.vy) for _, m in c.messages["LOCAL_POSITION_NED"][start:]])
+    rows = rows[np.unique(rows[:, 0], return_index=True)[1]]
+    t = np.arange(rows[0, 0] + 1.0, rows[-1, 0] - 1.0, 0.1)
+    bias = []
+    for pc, vc in ((1, 3), (2, 4)):
+        moved = np.interp(t + 0.5, rows[:, 0], rows[:, pc]) - np.interp(t - 0.5, rows[:, 0], rows[:, pc])
+        area = np.concatenate([[0.0], np.cumsum(np.diff(rows[:, 0]) * 0.5 * (rows[1:, vc] + rows[:-1, vc]))])
+        reported = np.interp(t + 0.5, rows[:, 0], area) - np.interp(t - 0.5, rows[:, 0], area)
+        bias.append(reported - moved)
+    spread = float(np.std(bias))
+    assert 0.08 < spread < 0.4, spread
+    # Flying the report: holding zero reported velocity, the vehicle really moves (by its position).
+    assert np.ptp(rows[:, 1]) + np.ptp(rows[:, 2]) > 0.3

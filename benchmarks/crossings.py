@@ -26,11 +26,12 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from dgf_mav.analysis.crossings import crossing_table  # noqa: E402
+from dgf_mav.analysis.report_bias import report_bias  # noqa: E402
 
 
-def report_bias(tlog: Path, window: float = 1.0) -> dict[int, tuple[float, float, float]]:
-    """Per system id: (std N, std E, correlation time s) of reported velocity minus the rate of
-    the reported position, from LOCAL_POSITION_NED stamped with the vehicle's own clock."""
+def bias_by_vehicle(tlog: Path, window: float = 1.0) -> dict[int, tuple[float, float, float]]:
+    """Per system id: (std N, std E, correlation time s) of :func:`report_bias` over the
+    flight, from LOCAL_POSITION_NED stamped with the vehicle's own clock."""
     from pymavlink import mavutil
 
     conn = mavutil.mavlink_connection(str(tlog), dialect="common")
@@ -40,22 +41,16 @@ def report_bias(tlog: Path, window: float = 1.0) -> dict[int, tuple[float, float
     out = {}
     for sysid, data in sorted(rows.items()):
         a = np.array(data)
-        a = a[np.argsort(a[:, 0], kind="stable")]
-        a = a[np.unique(a[:, 0], return_index=True)[1]]
+        a = a[np.unique(a[:, 0], return_index=True)[1]]  # sorted by vehicle time, duplicates dropped
         if len(a) < 50:
             continue
-        t = np.arange(a[0, 0] + window, a[-1, 0] - window, 0.1)
-        stds, corrs = [], []
-        for pc, vc in ((1, 3), (2, 4)):
-            moved = (np.interp(t + window / 2, a[:, 0], a[:, pc]) - np.interp(t - window / 2, a[:, 0], a[:, pc])) / window
-            area = np.concatenate([[0.0], np.cumsum(np.diff(a[:, 0]) * 0.5 * (a[1:, vc] + a[:-1, vc]))])
-            reported = (np.interp(t + window / 2, a[:, 0], area) - np.interp(t - window / 2, a[:, 0], area)) / window
-            bias = reported - moved
-            stds.append(float(bias.std()))
-            centred = bias - bias.mean()
+        bias = report_bias(a[:, 0], a[:, 1:3], a[:, 3:5], window)
+        corrs = []
+        for k in range(2):
+            centred = bias[:, k] - bias[:, k].mean()
             ac = np.correlate(centred, centred, "full")[len(centred) - 1:]
             corrs.append(float(np.argmax(ac / ac[0] < np.exp(-1)) * 0.1))
-        out[sysid] = (stds[0], stds[1], float(np.mean(corrs)))
+        out[sysid] = (float(bias[:, 0].std()), float(bias[:, 1].std()), float(np.mean(corrs)))
     return out
 
 
@@ -80,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
             line += f"; mean |offset| estimate {np.mean([abs(r['est_offset']) for r in rows]):.2f} m"
             print(line)
         if args.bias and (record / "flight.tlog").exists():
-            for sysid, (sn, se, tc) in report_bias(record / "flight.tlog").items():
+            for sysid, (sn, se, tc) in bias_by_vehicle(record / "flight.tlog").items():
                 print(f"  system {sysid}: report bias std N {sn:.2f} E {se:.2f} m/s, correlation {tc:.1f} s")
     return 0
 

@@ -137,6 +137,8 @@ class EstimatorModel:
 
     def _markov(self, x: np.ndarray, sigma: float, phi: float) -> None:
         """One exact first-order Gauss-Markov step of the horizontal columns of ``x``."""
+        if sigma <= 0.0:  # no such error: it stays at zero, and no draw is spent on it
+            return
         x[:, :2] = phi * x[:, :2] + sigma * math.sqrt(1.0 - phi * phi) * self._rng.standard_normal((x.shape[0], 2))
 
     def reset(self, i: int) -> None:

@@ -350,13 +350,13 @@ class Flight:
         age = now - snap.arrival_t
         fresh = age <= self.mission.safety.stale_after_s
         went_stale = roster.watch(self.sessions, fresh, age, judge_modes=self.phase in ("climb", "dgf"))
-        for i in went_stale if self.phase in ("climb", "dgf") else ():
-            # Unheard is not unhearing: a vehicle whose downlink died still takes a mode change.
-            self.supervisor.spawn(quietly(self.sessions[i].set_mode(Mode.HOLD)), f"stale-hold {i}")
-        for i in roster.low_battery(self.sessions, self.mission.safety.min_battery_pct):
-            # Out of the game, held where it is (the others treat it as an obstacle) rather than
-            # left to the offboard-loss failsafe, which on PX4 descends through the swarm.
-            self.supervisor.spawn(quietly(self.sessions[i].set_mode(Mode.HOLD)), f"battery-hold {i}")
+        # Both are held where they are (the others treat them as obstacles) rather than left to
+        # fly on or to the offboard-loss failsafe, which on PX4 descends through the swarm. Unheard
+        # is not unhearing: a vehicle whose downlink died still takes a mode change.
+        held = [(i, "stale") for i in (went_stale if self.phase in ("climb", "dgf") else ())]
+        held += [(i, "battery") for i in roster.low_battery(self.sessions, self.mission.safety.min_battery_pct)]
+        for i, why in held:
+            self.supervisor.spawn(quietly(self.sessions[i].set_mode(Mode.HOLD)), f"{why}-hold {i}")
         active = roster.active
         t_game = now - self._dgf_start - self._paused_total if self._dgf_start is not None else 0.0
         result = self.cycle.step(CycleInput(

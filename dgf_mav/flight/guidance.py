@@ -58,13 +58,12 @@ class Guidance:
         climb = lim.kp_alt * (target - alt_pred)
         return -np.clip(climb, -lim.descent_speed, lim.climb_speed)
 
-    def hold_xy(self, q_pred: np.ndarray, anchor: np.ndarray, trim: np.ndarray | None = None) -> np.ndarray:
+    def hold_xy(self, q_pred: np.ndarray, anchor: np.ndarray, trim: np.ndarray) -> np.ndarray:
         """Horizontal position hold (climb-out, pause): GPS wander must not drift vehicles into
         each other. ``trim`` is the hold's integral (:meth:`hold_trim`), without which a vehicle
         whose reported velocity is biased settles bias/kp off its anchor (PX4 SIH: 0.9 m during a
         climb-out at the former kp 0.5, a mock pair 1.6 m apart when the game started)."""
-        v = self.lim.kp_hold * (anchor - q_pred)
-        return clamp_norm(v if trim is None else v + trim, self.lim.hold_speed)
+        return clamp_norm(self.lim.kp_hold * (anchor - q_pred) + trim, self.lim.hold_speed)
 
     def hold_trim(self, trim: np.ndarray, q_pred: np.ndarray, anchor: np.ndarray) -> np.ndarray:
         """One period of the hold's integral, bounded to ``hold_trim_max``."""

@@ -2,8 +2,8 @@
 excluded and why), and the rule that takes a vehicle out.
 
 Why vehicles are never re-admitted: a vehicle that went stale or left OFFBOARD has been flying
-unobserved (told to hold, or on its own failsafe); putting it back into a swarm that moved on without it would place it
-wherever its failsafe left it, inside the others' separation margins. It is reported back
+unobserved (told to hold, or on its own failsafe); putting it back into a swarm that moved on
+without it would place it wherever it was left, inside the others' separation margins. It is reported back
 (``vehicle_back``) and held out.
 """
 from __future__ import annotations

@@ -27,6 +27,7 @@ from dgf_mav.flight.predictor import bind_braking, bind_profiles, make_predictor
 from dgf_mav.identify.profile import load_profile
 from dgf_mav.link.dialects import ardupilot, px4
 from dgf_mav.mission import Mission
+from mock_autopilot.estimate import EstimateError, EstimatorModel
 from mock_autopilot.physics import AXIS_VELOCITY, SwarmPhysics
 from mock_autopilot.response import load_response
 
@@ -134,8 +135,11 @@ class ResponseSwarm:
         self._known = (phys.pos.copy(), phys.vel.copy(), np.zeros(n))  # what the ground last heard
         self._pending: deque[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = deque()
         self._t = 0.0
-        self._bias = np.zeros((n, 3))  # reported minus true velocity (horizontal), the estimator's
-        self._flown = np.zeros((n, 3))  # the velocity setpoint the autopilot last took
+        # The estimator's report bias, as the mock models it: the physics flies every setpoint
+        # less ``phys.vel_bias``, which the reported velocity carries on top of the flown one.
+        self._estimator = EstimatorModel(n, EstimateError(report_bias_ms=link.report_bias,
+                                                          report_bias_s=link.report_bias_s),
+                                         self.rng, report_bias=phys.vel_bias)
         self.telemetry_lost = 0
         self.setpoints_lost = 0
 
@@ -194,17 +198,9 @@ class ResponseSwarm:
             now = self._t + k * step
             while self._pending and self._pending[0][0] <= now + 1e-9:
                 _, v_sp, a_ff, ok = self._pending.popleft()
-                self._flown[ok] = v_sp[ok]
+                phys.vel_sp[ok] = v_sp[ok]
                 phys.acc_sp[ok] = a_ff[ok]
-            if self.link.report_bias > 0.0:
-                self._drift_bias(step)
-            # The autopilot makes its *reported* velocity follow the setpoint: truth = that - bias.
-            phys.vel_sp[:] = self._flown - self._bias
+            if self._estimator.active:
+                self._estimator.step(step)
             phys.step(step)
-            self._history.append((now + step, phys.pos.copy(), phys.vel + self._bias))
-
-    def _drift_bias(self, dt: float) -> None:
-        """One exact Gauss-Markov step of the report bias (horizontal only)."""
-        phi = np.exp(-dt / self.link.report_bias_s)
-        noise = self.rng.standard_normal((len(self._bias), 2))
-        self._bias[:, :2] = phi * self._bias[:, :2] + self.link.report_bias * np.sqrt(1.0 - phi * phi) * noise
+            self._history.append((now + step, phys.pos.copy(), phys.vel + phys.vel_bias))

@@ -12,6 +12,7 @@ import pymap3d
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from dgf_mav.analysis.report_bias import report_bias
 from mock_autopilot import MockSwarm
 from mock_autopilot.estimate import PRESETS, EstimateError, parse_estimate_error
 from tests.mock.conftest import FAST_BOOT, offboard_climb
@@ -96,13 +97,7 @@ async def test_the_report_bias_makes_the_reported_velocity_disagree_with_the_rep
             task.cancel()
     rows = np.array([(m.time_boot_ms / 1e3, m.x, m.y, m.vx, m.vy) for _, m in c.messages["LOCAL_POSITION_NED"][start:]])
     rows = rows[np.unique(rows[:, 0], return_index=True)[1]]
-    t = np.arange(rows[0, 0] + 1.0, rows[-1, 0] - 1.0, 0.1)
-    bias = []
-    for pc, vc in ((1, 3), (2, 4)):
-        moved = np.interp(t + 0.5, rows[:, 0], rows[:, pc]) - np.interp(t - 0.5, rows[:, 0], rows[:, pc])
-        area = np.concatenate([[0.0], np.cumsum(np.diff(rows[:, 0]) * 0.5 * (rows[1:, vc] + rows[:-1, vc]))])
-        reported = np.interp(t + 0.5, rows[:, 0], area) - np.interp(t - 0.5, rows[:, 0], area)
-        bias.append(reported - moved)
+    bias = report_bias(rows[:, 0], rows[:, 1:3], rows[:, 3:5])
     spread = float(np.std(bias))
     assert 0.08 < spread < 0.4, spread
     # Flying the report: holding zero reported velocity, the vehicle really moves (by its position).

@@ -168,6 +168,20 @@ async def stream_setpoints(client: MavClient, v: tuple[float, float, float], *, 
         await asyncio.sleep(1.0 / hz)
 
 
+async def _accepted(client: MavClient, command: int, *params: float, attempts: int = 5) -> None:
+    """``command`` ACCEPTED, resent as a ground station resends an unanswered command: these
+    helpers set a vehicle up for a test of something else, and one CI run once waited 10 s for
+    the ACK of an OFFBOARD request (cause not found; a lone datagram lost on a loaded host)."""
+    for _ in range(attempts):
+        try:
+            ack = await client.command(command, *params, timeout=2.0)
+        except TimeoutError:
+            continue
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED, ack
+        return
+    raise TimeoutError(f"no COMMAND_ACK for command {command} after {attempts} sends")
+
+
 async def offboard_climb(swarm: Any, client: MavClient, v: tuple[float, float, float], *, above_m: float,
                          hz: float = 25.0) -> asyncio.Task:
     """Vehicle 0 streaming velocity ``v``, in OFFBOARD, armed and above ``above_m``; the stream's
@@ -175,7 +189,7 @@ async def offboard_climb(swarm: Any, client: MavClient, v: tuple[float, float, f
     await swarm.wait_for(lambda: swarm.vehicles[0].ready(swarm.sim_time), timeout=5, what="ready")
     task = asyncio.create_task(stream_setpoints(client, v, hz=hz))
     await swarm.wait_for(lambda: swarm.vehicles[0].offboard_signal(swarm.sim_time), timeout=5, what="stream")
-    assert (await client.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 6, 0)).result == mavlink.MAV_RESULT_ACCEPTED
-    assert (await client.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)).result == mavlink.MAV_RESULT_ACCEPTED
+    await _accepted(client, mavlink.MAV_CMD_DO_SET_MODE, 1, 6, 0)
+    await _accepted(client, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     await swarm.wait_for(lambda: swarm.state(0).local_position[2] < -above_m, timeout=20, what=f"climb to {above_m:g} m")
     return task

@@ -1,6 +1,6 @@
 """Real ArduCopter SITL, three instances sending to one UDP port (``--serial0
 udpclient:HOST:PORT``, as behind a telemetry radio or mavlink-router), flown over that one
-port with ``fly --connect udpin://HOST:PORT --n 3``, cold-started and with the default
+port with ``fly --connect udpin://HOST:PORT --n 3`` (at ``--speedup 2`` / ``--time-scale 2``), cold-started and with the default
 ``--ready-timeout``: the flight must find each vehicle by its system id, wait out the
 ArduCopter boot (its EKF uses GPS after ~40 s), and conduct all three to Hold on the
 operator's stop. Each step needs the right vehicle's acknowledgement, so a sysid or address
@@ -22,6 +22,7 @@ from tests.sitl.conftest import MISSIONS, pids_under
 
 PORT = 14700  # outside the tier's 14540+i block
 SYSIDS = (11, 12, 13)
+SPEEDUP = 2  # the boot is mission time too (EKF on GPS after ~40 s of it): half the CI wait
 
 
 def _events(path: Path) -> list[dict]:
@@ -53,13 +54,13 @@ def test_three_arducopters_on_one_port_cold_start_default_flags(tmp_path: Path, 
             wd = tmp_path / f"i{k}"
             wd.mkdir()
             instances.append(subprocess.Popen(
-                [str(binary), "--model", "+", "--speedup", "1", "--defaults", str(defaults), f"-I{30 + k}",
+                [str(binary), "--model", "+", "--speedup", str(SPEEDUP), "--defaults", str(defaults), f"-I{30 + k}",
                  "--sysid", str(sysid), "--home", f"{home.lat:.7f},{home.lon:.7f},{home.alt:.1f},0",
                  "--serial0", f"udpclient:127.0.0.1:{PORT}"],
                 cwd=wd, stdin=subprocess.DEVNULL, stdout=(wd / "log").open("w"), stderr=subprocess.STDOUT))
         rec = tmp_path / "rec"
         fly = subprocess.Popen([sys.executable, "-m", "dgf_mav", "fly", str(mission), "--connect",
-                                f"udpin://127.0.0.1:{PORT}", "--n", "3", "--out", str(rec), "--quiet"],
+                                f"udpin://127.0.0.1:{PORT}", "--n", "3", "--time-scale", str(SPEEDUP), "--out", str(rec), "--quiet"],
                                stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 200
         while time.monotonic() < deadline and fly.poll() is None:

@@ -1,11 +1,14 @@
 """Real PX4 SIH: the paper's mission flown by one command (``fly --px4``), N = 4 and N = 8.
 
-Both are in the long tier. With the separation barrier and passers never pushed sideways, real
-PX4 N=8 flew 5 of 6 runs clean on this host (truth minimum pair 4.14-4.49 m); in the sixth, a
-CI run, a passer touched a hole's edge on truth while its estimate had it clear (PX4 SIH's
-position estimate is 0.3-0.5 m off its truth; a 2 m vehicle in a 3.6 m hole has 0.8 m). They
-assert the done-when and fail while that gap lasts; in CI real PX4 flies in the mixed swarm's
-abort and kill -9 (tests/sitl/test_mixed.py)."""
+N = 8 runs in CI; N = 4 is in the long tier (N = 8 covers it). Since the passers' axis pull
+went to 2 rad/s (docs/algorithm.md), real PX4 N=8 flew 10 of 11 runs on this host with 0
+collisions and 0 wall contacts by simulator truth (truth minimum pair 3.70-4.56 m); the
+eleventh had a second flight running beside it on the two cores (loop p99 66 ms: one vehicle
+left OFFBOARD, one collision), which is why the suite never runs two flights at once
+(tests/conftest.py). At 1 rad/s one run in six had a passer touch a hole's edge on truth
+while its estimate had it clear (PX4 SIH's position estimate is 0.2 m std per axis off its
+truth; a 2 m vehicle in a 3.6 m hole has 0.8 m).
+"""
 from __future__ import annotations
 
 import os
@@ -39,7 +42,6 @@ def test_px4_n4_two_holes_flown_by_fly_px4(tmp_path: Path, sitl_swarms) -> None:
     assert code == 0, output
 
 
-@pytest.mark.long
 @pytest.mark.sitl("px4")
 @pytest.mark.timeout(420)
 def test_px4_n8_two_holes_flown_by_fly_px4(tmp_path: Path, sitl_swarms) -> None:

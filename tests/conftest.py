@@ -1,11 +1,13 @@
-"""Suite-wide settings.
+"""Suite-wide settings: Hypothesis profiles, and how the two xdist workers split the suite.
 
 Hypothesis explores with a fixed seed (``derandomize``): property tests still cover hundreds
 of generated cases, but a CI run never turns red on a case no earlier run could have seen.
 Set ``HYPOTHESIS_PROFILE=explore`` to search with fresh randomness locally.
 """
 import os
+from pathlib import Path
 
+import pytest
 from hypothesis import settings
 
 settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
@@ -22,9 +24,6 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 # lowest CPU priority, so on two cores it only uses what the flights leave: two flights side by
 # side on this machine lost vehicles to staleness at 3-4x time scale (measured), a niced
 # simulation beside one flight did not.
-import pytest  # noqa: E402
-from pathlib import Path  # noqa: E402
-
 _HERE = Path(__file__).parent
 REALTIME_DIRS = {"flight", "ground", "hardening", "identify", "link", "mock", "mqtt", "sitl", "view"}
 REALTIME = "realtime"
@@ -36,12 +35,14 @@ def _is_realtime(item: pytest.Item) -> bool:
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    realtime = [item for item in items if _is_realtime(item)]
+    realtime, rest = [], []
+    for item in items:
+        (realtime if _is_realtime(item) else rest).append(item)
     for item in realtime:
         item.add_marker(pytest.mark.xdist_group(REALTIME))
     # The group first: the scheduler hands the first work unit out first, so the real-time group
     # starts at once on one worker and never waits behind (or runs beside) a niced worker's share.
-    items[:] = realtime + [item for item in items if not _is_realtime(item)]
+    items[:] = realtime + rest
 
 
 @pytest.fixture(autouse=True)

@@ -1,7 +1,7 @@
 """Real ArduCopter SITL, three instances sending to one UDP port (``--serial0
 udpclient:HOST:PORT``, as behind a telemetry radio or mavlink-router), flown over that one
-port with ``fly --connect udpin://HOST:PORT --n 3`` (at ``--speedup 2`` / ``--time-scale 2``), cold-started and with the default
-``--ready-timeout``: the flight must find each vehicle by its system id, wait out the
+port with ``fly --connect udpin://HOST:PORT --n 3`` (at ``--speedup 2`` / ``--time-scale 2``),
+cold-started and with the default ``--ready-timeout``: the flight must find each vehicle by its system id, wait out the
 ArduCopter boot (its EKF uses GPS after ~40 s), and conduct all three to Hold on the
 operator's stop. Each step needs the right vehicle's acknowledgement, so a sysid or address
 mix-up fails it.
@@ -60,7 +60,8 @@ def test_three_arducopters_on_one_port_cold_start_default_flags(tmp_path: Path, 
                 cwd=wd, stdin=subprocess.DEVNULL, stdout=(wd / "log").open("w"), stderr=subprocess.STDOUT))
         rec = tmp_path / "rec"
         fly = subprocess.Popen([sys.executable, "-m", "dgf_mav", "fly", str(mission), "--connect",
-                                f"udpin://127.0.0.1:{PORT}", "--n", "3", "--time-scale", str(SPEEDUP), "--out", str(rec), "--quiet"],
+                                f"udpin://127.0.0.1:{PORT}", "--n", "3", "--time-scale", str(SPEEDUP),
+                                "--out", str(rec), "--quiet"],
                                stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 200
         while time.monotonic() < deadline and fly.poll() is None:

@@ -1,9 +1,9 @@
 """Real PX4 SIH: the paper's mission flown by one command (``fly --px4``), N = 4 and N = 8.
 
 N = 8 runs in CI; N = 4 is in the long tier (N = 8 covers it). Since the passers' axis pull
-went to 2 rad/s (docs/algorithm.md), real PX4 N=8 flew 10 of 11 runs on this host with 0
-collisions and 0 wall contacts by simulator truth (truth minimum pair 3.70-4.56 m); the
-eleventh had a second flight running beside it on the two cores (loop p99 66 ms: one vehicle
+went to 2 rad/s (docs/algorithm.md), every real PX4 N=8 run on this host had 0 collisions and
+0 wall contacts by simulator truth (README runs 7-16, truth minimum pair 3.70-4.56 m) but one
+that had a second flight running beside it on the two cores (loop p99 66 ms: one vehicle
 left OFFBOARD, one collision), which is why the suite never runs two flights at once
 (tests/conftest.py). At 1 rad/s one run in six had a passer touch a hole's edge on truth
 while its estimate had it clear (PX4 SIH's position estimate is 0.2 m std per axis off its

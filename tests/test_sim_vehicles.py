@@ -58,14 +58,15 @@ def test_prediction_is_what_keeps_28_uavs_apart_on_px4s_response():
     mission = TWO_HOLES.with_overrides(**{"swarm.count": 28})
     link = LinkModel(age=0.03, uplink=0.01)
     predicted = run_sim(mission, vehicle="px4_sih", link=link, predictor="model")
-    assert predicted["success"] and predicted["min_pair_distance_m"] >= 4.4, predicted  # measured 4.60 m, 59.0 s
-    # Blind, only the separation barrier keeps the pairs apart, by braking them: 75.5 s measured.
+    assert predicted["success"] and predicted["min_pair_distance_m"] >= 4.4, predicted  # measured 4.53 m, 66.3 s
+    # Blind, only the separation barrier keeps the pairs apart, by braking them: 75.9 s measured.
     blind = run_sim(mission, vehicle="px4_sih", link=link, predictor="none")
-    assert blind["passage_time_s"] > 1.15 * predicted["passage_time_s"], (blind, predicted)
-    # Blind and without the barrier the lag alone halves the margin (2.56 m measured).
+    assert blind["passage_time_s"] > 1.1 * predicted["passage_time_s"], (blind, predicted)
+    # Blind and without the barrier the lag alone takes most of the margin (3.60 m measured;
+    # 2.56 m on the profile's former feed-forward gain of 1.14, which made PX4 look quicker).
     bare = run_sim(mission.with_overrides(**{"control.separation_floor": 0.0}), vehicle="px4_sih", link=link,
                    predictor="none")
-    assert bare["min_pair_distance_m"] < 3.5, bare
+    assert bare["min_pair_distance_m"] < 4.0, bare
 
 
 def test_loss_is_applied_and_counted_each_way():

@@ -223,7 +223,18 @@ class ResponsePredictor:
         bound = np.maximum(0.5, 0.6 * np.linalg.norm(v_pred, axis=1, keepdims=True))
         delta = v_sp - plain
         norm = np.linalg.norm(delta, axis=1, keepdims=True)
-        return plain + delta * np.minimum(1.0, bound / np.maximum(norm, 1e-9))
+        delta = delta * np.minimum(1.0, bound / np.maximum(norm, 1e-9))
+        # While braking, never more speed than the vehicle has. The inverse may ask for more (it
+        # counts on the slow mode to give way), but when the model is wrong that holds the speed:
+        # with a feed-forward gain of 1.14 (the open-loop fit) real PX4 kept 2 m/s for 20 s with
+        # 1.9 m/s² of braking asked, until it left the geofence 50 m beyond its target.
+        v_sp = plain + delta
+        speed = np.linalg.norm(v_pred, axis=1, keepdims=True)
+        ahead = np.where(speed > 0.1, v_pred / np.maximum(speed, 0.1), 0.0)
+        braking = np.einsum("ij,ij->i", u, ahead) < 0.0
+        over = np.einsum("ij,ij->i", v_sp - v_pred, ahead)
+        excess = np.where(braking, np.maximum(over, 0.0), 0.0)
+        return v_sp - excess[:, None] * ahead
 
     # ---- report ----------------------------------------------------------------------------
     def summary(self) -> dict:

@@ -187,7 +187,7 @@ async def _run_one(v: _Vehicle, script: Script, clock: ScaledClock, table: Telem
         t = clock.now() - t0
         if t >= script.duration:
             break
-        vel, acc, k = script.setpoint(t, v_prev)
+        vel, acc, k = script.setpoint(t, v_prev, table.vel[i].copy(), period)
         v.segment = k
         q = table.local[i]
         if k < 0 or script.segments[k].axis != "down":

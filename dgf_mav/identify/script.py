@@ -3,9 +3,14 @@
 Why this shape: a velocity response is told apart by long steps (15 s or more, so a
 steady-state shortfall cannot pass for a slow integrator), at two amplitudes (to see
 acceleration limits, which a linear model cannot mimic at both), sent both as a bare step and
-as the ramp-with-acceleration-feed-forward that ``fly`` sends (``v_sp`` rising by ``a·dt`` per
-period with ``a`` in the acceleration fields), each followed by a stop long enough for a slow
-tail to show. Every step is paired with its reverse so the vehicle ends where it started, and a
+as an open-loop ramp with acceleration feed-forward (``v_sp`` rising by ``a·dt`` per period,
+``a`` in the acceleration fields), and as ``fly`` itself sends it: *follow* segments, where
+``v_sp`` is the measured velocity plus ``a·dt`` with ``a`` as feed-forward, so the vehicle's
+acceleration comes from what it makes of that pair. The last is not a detail: on real PX4 SIH
+the open-loop ramps alone fit a feed-forward gain of 1.14, the whole script with follow
+segments 0.77, and guidance built on 1.14 left passers crawling at 0.7 m/s for 25 s with
+0.55 m/s² asked (docs/response-model.md).
+Each segment is followed by a stop long enough for a slow tail to show. Every step is paired with its reverse so the vehicle ends where it started, and a
 climb and descent close the script. Times are seconds from the start of the script.
 """
 from __future__ import annotations
@@ -25,7 +30,8 @@ class Segment:
     """Hold velocity ``speed`` along ``axis`` from ``start`` for ``duration`` seconds.
 
     ``ramp`` > 0 approaches ``speed`` at that acceleration, with the acceleration sent as
-    feed-forward (``fly``'s setpoint type); 0 is a bare step with zero acceleration fields.
+    feed-forward; 0 is a bare step with zero acceleration fields. ``follow``: the ramp's
+    ``v_sp`` is the measured velocity plus ``ramp·dt`` (``fly``'s law) instead of a clock.
     """
 
     start: float
@@ -34,6 +40,7 @@ class Segment:
     speed: float
     ramp: float = 0.0
     label: str = ""
+    follow: bool = False
 
     @property
     def end(self) -> float:
@@ -56,10 +63,13 @@ class Script:
                 return k
         return -1 if t < self.hover_s else len(self.segments) - 1
 
-    def setpoint(self, t: float, v_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    def setpoint(self, t: float, v_prev: np.ndarray, v_meas: np.ndarray | None = None,
+                 dt: float = 0.05) -> tuple[np.ndarray, np.ndarray, int]:
         """``(v_sp, a_ff, segment)`` at ``t``: NED velocity and acceleration feed-forward.
 
-        ``v_prev`` is the velocity setpoint sent one period ago (ramps continue from it)."""
+        ``v_prev`` is the velocity setpoint sent one period ago (ramps continue from it);
+        ``v_meas`` the newest measured velocity and ``dt`` the period, for follow segments
+        (without ``v_meas`` they run as open-loop ramps)."""
         k = self.segment_at(t)
         v = np.zeros(3)
         a = np.zeros(3)
@@ -69,6 +79,15 @@ class Script:
         ax = AXES[seg.axis]
         if seg.ramp <= 0.0:
             v[ax] = seg.speed
+            return v, a, k
+        if seg.follow and v_meas is not None:
+            now = float(v_meas[ax])
+            sign = np.sign(seg.speed - now)
+            if abs(seg.speed - now) > seg.ramp * dt:  # fly's law until the speed is reached
+                v[ax] = now + sign * seg.ramp * dt
+                a[ax] = sign * seg.ramp
+            else:
+                v[ax] = seg.speed
             return v, a, k
         elapsed = t - seg.start
         # The ramp from where the previous segment left the setpoint, at the segment's acceleration.
@@ -84,16 +103,17 @@ class Script:
         return v, a, k
 
 
-def _build(blocks: Sequence[tuple[str, float, float]], step_s: float, stop_s: float, hover_s: float,
-           climb: float | None) -> Script:
+def _build(blocks: Sequence[tuple[str, float, float] | tuple[str, float, float, bool]], step_s: float,
+           stop_s: float, hover_s: float, climb: float | None) -> Script:
     segs: list[Segment] = []
     t = hover_s
-    for axis, speed, ramp in blocks:
-        kind = "ff" if ramp > 0 else "step"
+    for axis, speed, ramp, *rest in blocks:
+        follow = bool(rest and rest[0])
+        kind = "follow" if follow else ("ff" if ramp > 0 else "step")
         for sign in (1.0, -1.0):
-            segs.append(Segment(t, step_s, axis, sign * speed, ramp, f"{axis} {sign * speed:+g} {kind}"))
+            segs.append(Segment(t, step_s, axis, sign * speed, ramp, f"{axis} {sign * speed:+g} {kind}", follow))
             t += step_s
-            segs.append(Segment(t, stop_s, axis, 0.0, ramp, f"{axis} stop {kind}"))
+            segs.append(Segment(t, stop_s, axis, 0.0, ramp, f"{axis} stop {kind}", follow))
             t += stop_s
     if climb:
         for sign, what in ((-1.0, "climb"), (1.0, "descend")):
@@ -105,9 +125,12 @@ def _build(blocks: Sequence[tuple[str, float, float]], step_s: float, stop_s: fl
 
 
 def standard_script(amplitudes: Sequence[float] = (1.0, 2.0), *, step_s: float = 15.0, stop_s: float = 10.0,
-                    ramp: float = 2.0, hover_s: float = 5.0, climb: float = 1.0) -> Script:
-    """Both horizontal axes, each amplitude, bare step and feed-forward ramp, then a climb."""
-    blocks = [(axis, amp, r) for axis in ("north", "east") for amp in amplitudes for r in (0.0, ramp)]
+                    ramp: float = 2.0, follow: float = 1.0, hover_s: float = 5.0, climb: float = 1.0) -> Script:
+    """Both horizontal axes, each amplitude, bare step and feed-forward ramp, then per axis
+    the largest amplitude as ``fly`` sends it (``follow`` m/s², 0 = none), then a climb."""
+    blocks: list = [(axis, amp, r) for axis in ("north", "east") for amp in amplitudes for r in (0.0, ramp)]
+    if follow > 0 and amplitudes:
+        blocks += [(axis, max(amplitudes), follow, True) for axis in ("north", "east")]
     return _build(blocks, step_s, stop_s, hover_s, climb)
 
 

@@ -10,20 +10,20 @@ response:
   fast_gain: 0.6498
   slow_tau: 6.7776
   slow_gain: 0.3486
-  ff_gain: 1.1365
+  ff_gain: 0.7738
   accel_max: 5.0
   z_tau: 0.1249
   z_gain: 0.9904
 fit:
-  rms_ms: 0.0932
-  rms_2ms_steps_ms: 0.092
-  rms_vertical_ms: 0.0476
-  samples: 20623
+  rms_ms: 0.1162
+  rms_2ms_steps_ms: 0.1062
+  rms_vertical_ms: 0.0414
+  samples: 25771
 steps_2ms:
-  t63_s: 0.936
-  t90_s: 9.824
-  reached_ms: 1.886
-  stop_s: 8.223
+  t63_s: 0.911
+  t90_s: 7.355
+  reached_ms: 1.897
+  stop_s: 8.113
   steps: 4
 source:
   autopilot: px4
@@ -32,4 +32,7 @@ source:
   vehicle: PX4-Autopilot main 2025-08-18 (a70a5583931d), px4_sitl_default, SIH quadx,
     hovering at 10 m, LOCAL_POSITION_NED at 50 Hz
   note: 'accel_max is PX4''s MPC_ACC_HOR_MAX default (5 m/s^2): the script never reached
-    it, so the fit left it unbounded (19.5)'
+    it, so the fit left it unbounded (19.5). ff_gain refitted alone on 2026-12-22 over a
+    record of the script with follow segments (fly''s own law): 1.14 from the open-loop
+    ramps alone, 0.774 over the whole record (RMS 0.125 -> 0.116 m/s; follow segments
+    0.196 -> 0.167). The fit figures above are on that record.'

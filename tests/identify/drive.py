@@ -39,7 +39,7 @@ def drive(script: Script, response: Response, *, rate: float = 200.0, sp_hz: flo
     for k in range(steps):
         t = k * dt
         if k % sp_every == 0:
-            v, a, seg = script.setpoint(t, v_prev)
+            v, a, seg = script.setpoint(t, v_prev, ph.vel[0].copy(), 1.0 / sp_hz)
             v_prev = v
             ph.vel_sp[0], ph.acc_sp[0] = v, a
             rec.setpoint(t, v, a, seg)

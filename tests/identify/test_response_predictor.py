@@ -95,3 +95,18 @@ def test_compensation_asks_px4_for_more_than_the_plain_law_early_in_a_step() -> 
     ardu.predict(np.zeros((1, 3)), np.array([[1.0, 0.0, 0.0]]), np.array([0.0]), 0.05)
     v_sp = ardu.compensate(np.array([[1.0, 0.0]]), np.array([[1.0, 0.0]]), 0.05)
     assert v_sp[0, 0] < 1.0 + 1.0 * 0.05  # it integrates the feed-forward itself: ask for less
+
+
+def test_compensation_never_asks_for_more_speed_than_the_vehicle_has_while_braking() -> None:
+    # With the feed-forward gain of the open-loop fit (1.14) the inverse kept v_sp at the
+    # current speed and left the braking to the feed-forward, and real PX4 held 2 m/s for 20 s,
+    # 50 m past its target. Cruise at 2 m/s long enough for the slow mode to fill, then brake.
+    pred = ResponsePredictor(replace(load_profile("px4_sih").params, ff_gain=1.1365), adapt=False)
+    cruise = np.array([[2.0, 0.0, 0.0]])
+    for k in range(400):
+        pred.commanded(k * 0.05, cruise)
+    pred.predict(np.zeros((1, 3)), cruise, np.array([20.0]), 0.05)
+    u = np.array([[-1.9, 0.5]])
+    v_pred = np.array([[2.0, 0.0]])
+    v_sp = pred.compensate(v_pred, u, 0.05)
+    assert v_sp[0, 0] <= v_pred[0, 0] + 1e-9, v_sp

@@ -1,15 +1,17 @@
 """Real PX4 SIH: the paper's mission flown by one command (``fly --px4``), N = 4 and N = 8.
 
-Both are in the long tier. N = 8 ran in CI for a day and failed a clean-clone CI run with one
-wall contact by truth (a 70 s flight; estimates clear): the known gap below, still about one
-run in fifteen, is too often for CI. Since the passers' axis pull
-went to 2 rad/s (docs/algorithm.md), every real PX4 N=8 run on this host had 0 collisions and
-0 wall contacts by simulator truth (README runs 7-16, truth minimum pair 3.70-4.56 m) but one
-that had a second flight running beside it on the two cores (loop p99 66 ms: one vehicle
-left OFFBOARD, one collision), which is why the suite never runs two flights at once
-(tests/conftest.py). At 1 rad/s one run in six had a passer touch a hole's edge on truth
-while its estimate had it clear (PX4 SIH's position estimate is 0.2 m std per axis off its
-truth; a 2 m vehicle in a 3.6 m hole has 0.8 m).
+N = 8 runs in CI; N = 4 is in the long tier. N = 8 left CI once before, after a clean-clone
+run had one wall contact by truth (a 70 s flight; estimates clear). That flight was from
+before PX4's profile took its feed-forward gain from fly's own loop (0.774, not the open-loop
+1.14; docs/response-model.md): on the old gain vehicles delivered a median 10 % of any
+sustained acceleration asked, so passers crawled and braked late. Since, every real run had
+0 collisions and 0 wall contacts by truth (README runs 17-19 and two more at 0.75: 41.6-44.2 s,
+truth minimum pair 4.22-4.46 m). Since the passers' axis pull went to 2 rad/s
+(docs/algorithm.md) no run had a wall contact but one with a second flight running beside it on
+the two cores (loop p99 66 ms: one vehicle left OFFBOARD, one collision), which is why the suite
+never runs two flights at once (tests/conftest.py). At 1 rad/s one run in six had a passer touch
+a hole's edge on truth while its estimate had it clear (PX4 SIH's position estimate is 0.2 m std
+per axis off its truth; a 2 m vehicle in a 3.6 m hole has 0.8 m).
 """
 from __future__ import annotations
 
@@ -44,7 +46,6 @@ def test_px4_n4_two_holes_flown_by_fly_px4(tmp_path: Path, sitl_swarms) -> None:
     assert code == 0, output
 
 
-@pytest.mark.long
 @pytest.mark.sitl("px4")
 @pytest.mark.timeout(420)
 def test_px4_n8_two_holes_flown_by_fly_px4(tmp_path: Path, sitl_swarms) -> None:

@@ -92,13 +92,15 @@ def test_holes_off_centre_from_the_swarm(scheme):
 def test_fifty_uavs_with_targets_close_behind_the_wall(scheme):
     # The known failure mode (docs/algorithm.md): through-UAVs pile up at the exit and push the next
     # one back. The exit clearance of S3 keeps the exit free, also at pipelined arrival rates.
-    # 25 UAVs gathering 20 m behind the wall squeeze each other below d - δ in both schemes
-    # (4.20 m paper, 4.21 m pipelined, seed 0), so the pair bar here is the older 4.0 m.
+    # 25 UAVs drawn to one point 20 m behind the wall squeeze each other below d - δ (the paper's
+    # γ: 4.20 m, seed 0), so the paper scheme is held to the older 4.0 m. The pipelined scheme
+    # draws each UAV through to its own slot of a lattice behind the target (core.gathering) and
+    # keeps d - δ (4.21 m before the slots).
     m = run_sim(mission_in("two_holes", scheme), n=50, seed=0, duration=400)
     assert m["success"], m
     assert m["collisions"] == 0 and m["wall_crashes"] == 0 and m["max_hole_occupancy"] == 1
     assert m["pushed_back"] == 0
-    assert m["min_pair_distance_m"] >= 4.0
+    assert m["min_pair_distance_m"] >= (MIN_PAIR if scheme == "pipelined" else 4.0), m
 
 
 def test_simulation_is_deterministic_for_a_seed():
@@ -110,23 +112,17 @@ def test_simulation_is_deterministic_for_a_seed():
 
 
 @pytest.mark.long
-@pytest.mark.parametrize("scheme", [
-    pytest.param(s, marks=pytest.mark.xfail(
-        reason="known gap: pipelined N=100 seed 0 — the crowd gathering 20 m behind the wall reaches back to the "
-               "exit and pushes one UAV back through its hole ~16 s after the last crossing, while the run waits "
-               "for the last ones to reach the target region (README, Results)", strict=False))
-    if s == "pipelined" else s for s in SCHEMES])
+@pytest.mark.parametrize("scheme", SCHEMES)
 def test_a_hundred_uavs_do_not_push_the_front_ones_through_the_wall(scheme):
+    # Pipelined seed 0 once pushed a UAV back through its hole ~16 s after the last crossing:
+    # the crowd drawn to one point 20 m behind the wall reached back to the exit. The slots
+    # behind the target (core.gathering) start 13 m behind the wall.
     # Without the wall barrier (control.wall_keep_out: 0) the crowd behind pressed front UAVs
     # through the bounded β spring: 8 wall crashes and 96/100 through in 600 s.
     m = run_sim(mission_in("two_holes", scheme), n=100, seed=0, duration=600)
     assert m["passed"] == 100 and m["pushed_back"] == 0, m
     assert m["collisions"] == 0 and m["wall_crashes"] == 0 and m["max_hole_occupancy"] == 1
-    if scheme == "paper":
-        assert m["success"], m
-    # Pipelined: 50 UAVs arriving every ~3 s on one axis stretch the group at the target, 20 m
-    # behind the wall, into a column; 10 s after the last crossing one UAV of 100 is still
-    # outside the 42 m target region, so "success" is not asserted for it here.
+    assert m["success"], m
 
 
 def test_wall_barrier_can_be_turned_off_to_get_the_papers_pure_potential_field():

@@ -36,6 +36,7 @@ from dgf_mav.core.flocking import (
     row_norm,
     u_gamma,
 )
+from dgf_mav.core.gathering import slot_offsets
 from dgf_mav.core.games import passage_round
 from dgf_mav.core.obstacles import Scene
 from dgf_mav.core.params import MODES, GameParams, MotionState, StepOutput
@@ -92,6 +93,10 @@ class Controller:
         self._hole_wall = np.array([h.wall for h in scene.holes], dtype=np.int16)
         self._first_of_wall = np.array([scene.walls[h.wall].holes[0] == i for i, h in enumerate(scene.holes)])
         self._aim = np.array([h.center + scene.walls[h.wall].normal * game.aim_beyond for h in scene.holes])
+        self._hole_normal = np.array([scene.walls[h.wall].normal for h in scene.holes]).reshape(-1, 2)
+        self._target_depth = np.einsum("ij,ij->i", scene.targets - np.array([h.center for h in scene.holes]).reshape(-1, 2),
+                                       self._hole_normal)
+        self._gather_keep = game.exit_clearance + game.aim_beyond + flocking.d  # beyond the passers' exit aim
         self._clear_aim = np.array(
             [h.center + scene.walls[h.wall].normal * (game.exit_clearance + game.aim_beyond) for h in scene.holes]
         ).reshape(-1, 2)
@@ -338,14 +343,21 @@ class Controller:
         if self.pipelined:
             lane = ~np.isnan(self._lane_target[:, 0])
             target[lane] = self._lane_target[lane]
-            # Released passers aim half a lattice spacing to alternate sides of their target:
-            # they leave a hole in single file on its axis, and a file drawn to one point on
-            # its own line is an equilibrium that real vehicles, flying it precisely, did not
-            # leave: it was squeezed from both ends to 3.2 m (ArduCopter SITL).
+            # Released passers each aim at their own slot about the target (core.gathering),
+            # k-th through a hole at its k-th slot: drawn to one point, a file leaving a hole
+            # on its axis was squeezed from both ends to 3.2 m (ArduCopter SITL), and a crowd of
+            # 25 pressed pairs below d - δ and reached back to the exit (N=50/100, sim).
             done = np.flatnonzero(self.through & (self.pass_hole < 0) & has & (self.grant_seq > 0))
             if done.size:
-                side = np.where(self.grant_seq[done] % 2 == 1, 0.5, -0.5) * self.params.d
-                target[done] += self.pipeline.tangent[hole[done]] * side[:, None]
+                h = hole[done]
+                order = np.lexsort((self.grant_seq[done], h))
+                hs = h[order]
+                first = np.searchsorted(hs, hs)  # index of each hole's first entry in the sorted run
+                rank = np.empty(done.size, dtype=np.int64)
+                rank[order] = np.arange(done.size) - first
+                count = np.bincount(hole[has], minlength=len(self.scene.holes))[h]
+                off = slot_offsets(rank, np.maximum(count, rank + 1), self.params.d, self._target_depth[h], self._gather_keep)
+                target[done] += (self.pipeline.tangent[h] * off[:, :1] + self._hole_normal[h] * off[:, 1:])
         passing = np.flatnonzero(self.pass_hole >= 0)
         if passing.size:
             ph = self.pass_hole[passing]

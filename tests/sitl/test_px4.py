@@ -5,8 +5,8 @@ run had one wall contact by truth (a 70 s flight; estimates clear). That flight 
 before PX4's profile took its feed-forward gain from fly's own loop (0.774, not the open-loop
 1.14; docs/response-model.md): on the old gain vehicles delivered a median 10 % of any
 sustained acceleration asked, so passers crawled and braked late. Since, every real run had
-0 collisions and 0 wall contacts by truth (README runs 17-19 and two more at 0.75: 41.6-44.2 s,
-truth minimum pair 4.22-4.46 m). Since the passers' axis pull went to 2 rad/s
+0 collisions and 0 wall contacts by truth (README runs 17-24 and two more at 0.75: 41.6-45.8 s,
+truth minimum pair 3.94-4.60 m). Since the passers' axis pull went to 2 rad/s
 (docs/algorithm.md) no run had a wall contact but one with a second flight running beside it on
 the two cores (loop p99 66 ms: one vehicle left OFFBOARD, one collision), which is why the suite
 never runs two flights at once (tests/conftest.py). At 1 rad/s one run in six had a passer touch

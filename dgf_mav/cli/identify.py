@@ -48,8 +48,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "identify", help="measure how vehicles follow velocity setpoints and write response profiles",
         description="Fly a standard excitation script (velocity steps along north and east at two speeds, "
-        "bare and with acceleration feed-forward, stops, a climb) on each vehicle, fit the velocity-response "
-        "model and write DIR/profile-<sysid>.yaml plus the raw record.")
+        "bare, with acceleration feed-forward and as fly sends them, stops, a climb) on each vehicle, fit the "
+        "velocity-response model and write DIR/profile-<sysid>.yaml plus the raw record.")
     p.add_argument("urls", nargs="*", metavar="URL", help="vehicle link(s), as for fly --connect")
     p.add_argument("--out", type=Path, help="output directory (default runs/identify-<UTC time>/)")
     p.add_argument("--altitude", type=positive_float, default=10.0, metavar="M",

@@ -94,8 +94,8 @@ class Controller:
         self._first_of_wall = np.array([scene.walls[h.wall].holes[0] == i for i, h in enumerate(scene.holes)])
         self._aim = np.array([h.center + scene.walls[h.wall].normal * game.aim_beyond for h in scene.holes])
         self._hole_normal = np.array([scene.walls[h.wall].normal for h in scene.holes]).reshape(-1, 2)
-        self._target_depth = np.einsum("ij,ij->i", scene.targets - np.array([h.center for h in scene.holes]).reshape(-1, 2),
-                                       self._hole_normal)
+        centers = np.array([h.center for h in scene.holes]).reshape(-1, 2)
+        self._target_depth = np.einsum("ij,ij->i", scene.targets - centers, self._hole_normal)  # target behind wall
         self._gather_keep = game.exit_clearance + game.aim_beyond + flocking.d  # beyond the passers' exit aim
         self._clear_aim = np.array(
             [h.center + scene.walls[h.wall].normal * (game.exit_clearance + game.aim_beyond) for h in scene.holes]
@@ -356,7 +356,8 @@ class Controller:
                 rank = np.empty(done.size, dtype=np.int64)
                 rank[order] = np.arange(done.size) - first
                 count = np.bincount(hole[has], minlength=len(self.scene.holes))[h]
-                off = slot_offsets(rank, np.maximum(count, rank + 1), self.params.d, self._target_depth[h], self._gather_keep)
+                off = slot_offsets(rank, np.maximum(count, rank + 1), self.params.d, self._target_depth[h],
+                                   self._gather_keep)
                 target[done] += (self.pipeline.tangent[h] * off[:, :1] + self._hole_normal[h] * off[:, 1:])
         passing = np.flatnonzero(self.pass_hole >= 0)
         if passing.size:

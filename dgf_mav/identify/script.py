@@ -9,9 +9,10 @@ as an open-loop ramp with acceleration feed-forward (``v_sp`` rising by ``a·dt`
 acceleration comes from what it makes of that pair. The last is not a detail: on real PX4 SIH
 the open-loop ramps alone fit a feed-forward gain of 1.14, the whole script with follow
 segments 0.77, and guidance built on 1.14 left passers crawling at 0.7 m/s for 25 s with
-0.55 m/s² asked (docs/response-model.md).
-Each segment is followed by a stop long enough for a slow tail to show. Every step is paired with its reverse so the vehicle ends where it started, and a
-climb and descent close the script. Times are seconds from the start of the script.
+0.55 m/s² asked (docs/response-model.md). Each segment is followed by a stop long enough for
+a slow tail to show. Every step is paired with its reverse so the vehicle ends where it
+started, and a climb and descent close the script. Times are seconds from the start of the
+script.
 """
 from __future__ import annotations
 

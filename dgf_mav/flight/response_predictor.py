@@ -220,7 +220,8 @@ class ResponsePredictor:
         want = (xf / p["fast_tau"][:, None] + xs / p["slow_tau"][:, None] + u * (1.0 - p["ff_gain"][:, None]))
         v_sp = want / np.maximum(fast + slow, 1e-3)
         plain = v_pred + u * dt
-        bound = np.maximum(0.5, 0.6 * np.linalg.norm(v_pred, axis=1, keepdims=True))
+        speed = np.linalg.norm(v_pred, axis=1, keepdims=True)
+        bound = np.maximum(0.5, 0.6 * speed)
         delta = v_sp - plain
         norm = np.linalg.norm(delta, axis=1, keepdims=True)
         delta = delta * np.minimum(1.0, bound / np.maximum(norm, 1e-9))
@@ -229,7 +230,6 @@ class ResponsePredictor:
         # with a feed-forward gain of 1.14 (the open-loop fit) real PX4 kept 2 m/s for 20 s with
         # 1.9 m/s² of braking asked, until it left the geofence 50 m beyond its target.
         v_sp = plain + delta
-        speed = np.linalg.norm(v_pred, axis=1, keepdims=True)
         ahead = np.where(speed > 0.1, v_pred / np.maximum(speed, 0.1), 0.0)
         braking = np.einsum("ij,ij->i", u, ahead) < 0.0
         over = np.einsum("ij,ij->i", v_sp - v_pred, ahead)

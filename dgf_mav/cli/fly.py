@@ -160,11 +160,13 @@ def run_fly(args: argparse.Namespace) -> int:
         signing=signing, ready_timeout_s=args.ready_timeout, land=args.land, position_hz=args.telemetry_hz)
     sitl_plan = None
     if endpoints is None:
-        from dgf_mav.sitl.plan import plan_swarm, sitl_requested
+        from dgf_mav.sitl.plan import cpu_warning, plan_swarm, sitl_requested
 
         if sitl_requested(args.px4, args.ardupilot, args.autopilot):
             sitl_plan = plan_swarm(mission, px4=args.px4, ardupilot=args.ardupilot, autopilot=args.autopilot,
-                                   count=args.n, speedup=args.time_scale, speedup_flag="--time-scale")
+                                   count=args.n, speedup=args.time_scale)
+            if (warning := cpu_warning(sitl_plan)) is not None:
+                print(warning, file=sys.stderr, flush=True)
             if len(sitl_plan.autopilots) != mission.swarm.count:
                 mission = mission.with_overrides(**{"swarm.count": len(sitl_plan.autopilots)})
     metrics = asyncio.run(_fly(args, mission, endpoints, options, out, mqtt_cls, sitl_plan))

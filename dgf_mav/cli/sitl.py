@@ -32,9 +32,11 @@ def add_sitl_source_args(p: argparse.ArgumentParser | argparse._ArgumentGroup, *
                    "(DIR may be left out when DGF_ARDUPILOT_SITL is set)")
     p.add_argument("--autopilot", metavar="LIST",
                    help="autopilot per vehicle for mixed swarms: px4,ardupilot,... or px4:4,ardupilot:4")
-    if not fly:  # fly starts ArduCopter at its own --time-scale
+    if not fly:  # fly starts the swarm at its own --time-scale
         p.add_argument("--speedup", type=positive_float, default=1.0, metavar="K",
-                       help="ArduCopter's simulation speed-up (then fly with --time-scale K)")
+                       help="simulation speed-up (ArduCopter --speedup, PX4 SIH PX4_SIM_SPEED_FACTOR; "
+                            "then fly with --time-scale K). PX4 SIH costs ~11 %% of a core per "
+                            "vehicle at 1x: K x N x 11 %% must leave room for fly")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -64,10 +66,13 @@ def _raise_stop(sig: int, frame: FrameType | None) -> None:
 def run_sitl(args: argparse.Namespace) -> int:
     from dgf_mav.mission import load_mission
     from dgf_mav.sitl import SitlSwarm, plan_swarm
+    from dgf_mav.sitl.plan import cpu_warning
 
     mission = load_mission(args.mission)
     plan = plan_swarm(mission, px4=args.px4, ardupilot=args.ardupilot, autopilot=args.autopilot,
                       count=args.count, speedup=args.speedup)
+    if (warning := cpu_warning(plan)) is not None:
+        print(warning, file=sys.stderr, flush=True)
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     out = args.out or Path("runs") / f"sitl-{mission.name}-{stamp}"
     swarm = SitlSwarm(plan.autopilots, plan.builds, plan.homes, out, speedup=plan.speedup)

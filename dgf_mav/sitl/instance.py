@@ -84,6 +84,8 @@ class Instance:
                 raise InputError("PX4 SITL sends to 14540 + its instance number; another port is not possible")
             env = {"PX4_SYS_AUTOSTART": "10040", "PX4_SIMULATOR": "sihsim", "PX4_SIM_MODEL": "sihsim_quadx",
                    "PX4_HOME_LAT": f"{h.lat:.9f}", "PX4_HOME_LON": f"{h.lon:.9f}", "PX4_HOME_ALT": f"{h.alt:.3f}"}
+            if self.speedup != 1.0:  # SIH runs in lockstep: its physics, estimator and streams all follow
+                env["PX4_SIM_SPEED_FACTOR"] = f"{self.speedup:g}"
             return [str(self.build.binary), "-i", str(self.index), "-d", str(self.build.data)], env
         argv = [str(self.build.binary), "--model", "+", "--speedup", f"{self.speedup:g}",
                 "--defaults", str(self.build.data), f"-I{self.index}", "--sysid", str(self.sysid),

@@ -16,7 +16,14 @@ from dgf_mav.errors import InputError
 from dgf_mav.sitl.builds import AUTOPILOTS, ENV_VARS, Build, find_build
 from dgf_mav.sitl.instance import Home
 
-__all__ = ["SwarmPlan", "homes_for", "parse_autopilots", "plan_swarm", "sitl_requested"]
+__all__ = ["SwarmPlan", "cpu_warning", "homes_for", "parse_autopilots", "plan_swarm", "sitl_requested"]
+
+# Cores one instance takes at 1x, measured here with nothing connected (PX4 SIH's lockstep loop,
+# ArduCopter's own physics). Both scale with the speed-up. On 2 cores, 8 PX4 at 2x (~1.8 cores)
+# left fly's telemetry seconds old and the flight failed; 4 PX4 + 4 ArduCopter at 2x (~1.3) and
+# 8 ArduCopter at 2x (~0.8) flew clean; 8 ArduCopter at 4x (~1.6) overran half the loop's periods.
+CORES_PER_INSTANCE = {"px4": 0.11, "ardupilot": 0.05}
+CPU_WARN_FRACTION = 0.7
 
 
 @dataclass(frozen=True)
@@ -34,7 +41,7 @@ def sitl_requested(px4: str | None, ardupilot: str | None, autopilot: str | None
 
 
 def plan_swarm(mission: Any, *, px4: str | None, ardupilot: str | None, autopilot: str | None,
-               count: int | None, speedup: float = 1.0, speedup_flag: str = "--speedup",
+               count: int | None, speedup: float = 1.0,
                environ: Mapping[str, str] | None = None) -> SwarmPlan:
     env = os.environ if environ is None else environ
     flags = {"px4": px4, "ardupilot": ardupilot}  # None: not given; "": given without DIR
@@ -49,10 +56,19 @@ def plan_swarm(mission: Any, *, px4: str | None, ardupilot: str | None, autopilo
     available = [ap for ap in AUTOPILOTS if folders[ap]]
     autopilots = parse_autopilots(autopilot, count, given if not autopilot else available, mission.swarm.count)
     builds = {ap: find_build(ap, folders[ap]) for ap in sorted(set(autopilots))}  # type: ignore[arg-type]
-    if speedup != 1.0 and "px4" in autopilots:
-        raise InputError(f"{speedup_flag} {speedup:g} with PX4: PX4 SIH runs in real time only, so a swarm "
-                         f"with PX4 flies at {speedup_flag} 1 (ArduCopter-only swarms can run faster)")
     return SwarmPlan(autopilots, builds, homes_for(mission, len(autopilots)), speedup)
+
+
+def cpu_warning(plan: SwarmPlan, cores: int | None = None) -> str | None:
+    """A one-line warning when the swarm would leave too little CPU for ``fly`` (stale telemetry,
+    then vehicles excluded), or ``None``."""
+    cores = cores or os.cpu_count() or 1
+    need = plan.speedup * sum(CORES_PER_INSTANCE.get(ap, 0.1) for ap in plan.autopilots)
+    if need <= CPU_WARN_FRACTION * cores:
+        return None
+    return (f"warning: {len(plan.autopilots)} SITL instances at {plan.speedup:g}x need ~{need:.1f} of this "
+            f"machine's {cores} cores; fly's telemetry will lag and vehicles may be excluded as stale "
+            f"(use a lower speed-up)")
 
 
 def parse_autopilots(text: str | None, count: int | None, available: list[str], default_count: int) -> list[str]:

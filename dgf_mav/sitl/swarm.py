@@ -45,8 +45,6 @@ class SitlSwarm:
                  speedup: float = 1.0) -> None:
         if len(autopilots) != len(homes):
             raise InputError(f"{len(autopilots)} autopilots for {len(homes)} homes")
-        if speedup != 1.0 and "px4" in autopilots:
-            raise InputError("--speedup is for ArduCopter only (PX4 SIH runs in real time)")
         self.out_dir = Path(out_dir)
         self.speedup = speedup
         self.instances = [

@@ -69,8 +69,10 @@ class Observation:
 
 
 def observe(ports: list[int], seconds: float, origin: tuple[float, float, float], *, settle_s: float = 0.0,
-            connect_timeout: float = 15.0) -> list[Observation]:
-    """Listen to every vehicle for ``seconds`` (after ``settle_s``), asking each for its truth."""
+            connect_timeout: float = 15.0, time_scale: float = 1.0) -> list[Observation]:
+    """Listen to every vehicle for ``seconds`` (after ``settle_s``), asking each for its truth.
+    Times are the vehicles' seconds: a swarm sped up ``time_scale`` times is watched for
+    ``seconds / time_scale`` of wall time, and its 5 s of holding still is 5 of its seconds."""
     conns = [mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=254, source_component=191,
                                         dialect="common") for port in ports]
     obs = [Observation(port) for port in ports]
@@ -84,7 +86,7 @@ def observe(ports: list[int], seconds: float, origin: tuple[float, float, float]
             for msgid in (115, 108):  # HIL_STATE_QUATERNION (PX4 SIH), SIM_STATE (ArduPilot)
                 c.mav.command_long_send(c.target_system, c.target_component, 511, 0, msgid, 50000, 0, 0, 0, 0, 0)
         start = time.monotonic()
-        end = start + settle_s + seconds
+        end = start + (settle_s + seconds) / time_scale
         next_hb = 0.0
         while time.monotonic() < end:
             now = time.monotonic()
@@ -96,7 +98,7 @@ def observe(ports: list[int], seconds: float, origin: tuple[float, float, float]
             for c, o in zip(conns, obs):
                 while (msg := c.recv_match(blocking=False)) is not None:
                     idle = False
-                    t = time.monotonic() - start
+                    t = (time.monotonic() - start) * time_scale
                     kind = msg.get_type()
                     if kind == "HEARTBEAT" and msg.get_srcSystem() == c.target_system \
                             and msg.type != mavutil.mavlink.MAV_TYPE_GCS:

@@ -4,9 +4,10 @@ of ``fly`` against the same swarm, checked by an independent observer on simulat
 
 The tests share one swarm (a cold ArduCopter needs 30-45 s before GUIDED) and run in file
 order: the flight lands it, the abort leaves it holding (the observer lands it after), the
-kill hands it to its failsafes (the swarm is discarded after). The abort and the kill run in
-CI; the full flight is in the long tier (its 4 PX4 passers carry the wall-contact risk
-tests/sitl/test_px4.py describes, and 2 min of CI).
+kill hands it to its failsafes (the swarm is discarded after). The swarm runs at 2x (PX4 SIH's
+PX4_SIM_SPEED_FACTOR, ArduCopter's --speedup; ``fly --time-scale 2``), which keeps all three
+in CI: 4 PX4 + 4 ArduCopter at 2x take ~1.3 of the 2 cores, and the loop kept its period.
+Waits and holds are judged in the vehicles' seconds.
 """
 from __future__ import annotations
 
@@ -32,14 +33,15 @@ from tests.sitl.probe import ARDUPILOT_HOLD, PX4_HOLD, PX4_OFFBOARD_MAIN, observ
 
 MISSION = MISSIONS / "two_holes.yaml"
 AUTOPILOTS = "px4:4,ardupilot:4"
-READY = ("--ready-timeout", "150")
+SPEEDUP = 2.0
+READY = ("--ready-timeout", "150", "--time-scale", f"{SPEEDUP:g}")
 HOLD_WAIT_S = 10.0
 _origin = load_mission(MISSION).origin
 ORIGIN = (_origin.lat, _origin.lon, _origin.alt)
 
 
 def _swarm(sitl_swarms):
-    return sitl_swarms.get(AUTOPILOTS, 8, MISSION)
+    return sitl_swarms.get(AUTOPILOTS, 8, MISSION, speedup=SPEEDUP)
 
 
 def _land(ports: list[int], timeout: float = 90.0) -> None:
@@ -74,7 +76,6 @@ def _land(ports: list[int], timeout: float = 90.0) -> None:
 
 
 @pytest.mark.sitl("px4", "ardupilot")
-@pytest.mark.long
 @pytest.mark.timeout(480)
 def test_mixed_4_px4_4_ardupilot_two_holes(tmp_path: Path, sitl_swarms) -> None:
     swarm = _swarm(sitl_swarms)
@@ -95,7 +96,7 @@ def test_operator_abort_leaves_every_real_vehicle_holding(tmp_path: Path, sitl_s
     proc = start_fly(str(MISSION), "--connect", swarm.url, *READY, "--out", str(rec), "--quiet")
     try:
         wait_for_event(rec, "start", 240, proc)
-        time.sleep(4.0)  # moving at speed when the operator stops it
+        time.sleep(4.0 / SPEEDUP)  # moving at speed when the operator stops it
         proc.send_signal(signal.SIGINT)  # the operator's Ctrl-C: safe stop
         out, _ = proc.communicate(timeout=60)  # bounded: Hold acknowledged by all, record closed
     finally:
@@ -110,7 +111,7 @@ def test_operator_abort_leaves_every_real_vehicle_holding(tmp_path: Path, sitl_s
 
     # Every vehicle holding: in Hold, armed, in the air, and within a bounded wait (PX4's stop has
     # a slow tail near 0.2 m/s for seconds) staying within 1 m of one spot for 5 s, on truth.
-    obs = observe(swarm.ports, HOLD_WAIT_S + 5.0, ORIGIN)
+    obs = observe(swarm.ports, HOLD_WAIT_S + 5.0, ORIGIN, time_scale=SPEEDUP)
     for o in obs:
         t, mode, armed = o.heartbeats[-1]
         assert armed, f"udp {o.port} disarmed"
@@ -135,10 +136,10 @@ def test_kill9_of_fly_leaves_real_vehicles_to_their_failsafes(tmp_path: Path, si
     proc = start_fly(str(MISSION), "--connect", swarm.url, *READY, "--out", str(rec), "--quiet")
     try:
         wait_for_event(rec, "start", 240, proc)
-        time.sleep(4.0)
+        time.sleep(4.0 / SPEEDUP)
         proc.send_signal(signal.SIGKILL)
         proc.wait(10)
-        obs = observe(swarm.ports, 15.0, ORIGIN)
+        obs = observe(swarm.ports, 15.0, ORIGIN, time_scale=SPEEDUP)
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -14,6 +14,7 @@ from dgf_mav.link.codec import MavCodec, SigningConfig
 from dgf_mav.mission import load_mission
 from dgf_mav.mission.scenario import initial_positions
 from dgf_mav.sitl import find_build, homes_for, parse_autopilots, plan_swarm
+from dgf_mav.sitl.plan import cpu_warning
 from dgf_mav.sitl.instance import Home, Instance
 from dgf_mav.sitl.swarm import has_heartbeat
 from tests.sitl.conftest import MISSIONS
@@ -91,9 +92,9 @@ def test_flags_win_over_the_environment(tmp_path: Path) -> None:
     assert mixed.builds["ardupilot"].binary.is_relative_to(tmp_path / "b")  # "--ardupilot" alone: from the env
     with pytest.raises(InputError, match="both given"):
         plan_swarm(MISSION, px4=None, ardupilot=None, autopilot=None, count=None, environ=env)
-    with pytest.raises(InputError, match="real time"):
-        plan_swarm(MISSION, px4=None, ardupilot=None, autopilot="px4:1,ardupilot:1", count=None, speedup=4,
-                   environ=env)
+    fast = plan_swarm(MISSION, px4=None, ardupilot=None, autopilot="px4:1,ardupilot:1", count=None, speedup=2,
+                      environ=env)
+    assert fast.speedup == 2  # PX4 SIH speeds up too (PX4_SIM_SPEED_FACTOR), so a mixed swarm may
 
 
 def test_homes_are_the_spawn_points_through_the_mission_origin() -> None:
@@ -112,6 +113,9 @@ def test_instance_command_lines(tmp_path: Path) -> None:
     home = Home(47.1, 8.2, 400.0)
     px4_argv, px4_env = Instance(3, find_build("px4", tmp_path), home, tmp_path / "w").command()
     assert px4_argv[1:3] == ["-i", "3"] and px4_env["PX4_HOME_LAT"].startswith("47.1")
+    assert "PX4_SIM_SPEED_FACTOR" not in px4_env  # real time unless asked
+    _, fast_env = Instance(3, find_build("px4", tmp_path), home, tmp_path / "w", speedup=2).command()
+    assert fast_env["PX4_SIM_SPEED_FACTOR"] == "2"
     ap_argv, _ = Instance(5, find_build("ardupilot", tmp_path), home, tmp_path / "w", speedup=4).command()
     assert "--sysid" in ap_argv and ap_argv[ap_argv.index("--sysid") + 1] == "6"
     assert ap_argv[ap_argv.index("--serial0") + 1] == "udpclient:127.0.0.1:14545"
@@ -128,3 +132,14 @@ def test_heartbeat_found_in_real_frames(signed: bool) -> None:
     assert has_heartbeat(status + beat)  # after another frame in the same datagram
     assert has_heartbeat(b"\x00junk" + beat)
     assert not has_heartbeat(beat[:5])
+
+
+def test_a_swarm_too_heavy_for_the_cpu_is_warned_about(tmp_path: Path) -> None:
+    _exe(tmp_path / "px4/bin/px4")
+    (tmp_path / "px4/etc").mkdir()
+    env = {"DGF_PX4_SITL": str(tmp_path)}
+    light = plan_swarm(MISSION, px4=None, ardupilot=None, autopilot=None, count=8, environ=env)
+    heavy = plan_swarm(MISSION, px4=None, ardupilot=None, autopilot=None, count=8, speedup=2, environ=env)
+    assert cpu_warning(light, cores=2) is None
+    warning = cpu_warning(heavy, cores=2)
+    assert warning is not None and "8 SITL instances at 2x" in warning and "2 cores" in warning

@@ -30,8 +30,10 @@ REALTIME = "realtime"
 
 
 def _is_realtime(item: pytest.Item) -> bool:
+    """A test in a real-time folder, unless its module says it is pure computation
+    (``pytestmark = pytest.mark.cpu_bound``: it steps a model, no socket, no clock)."""
     parts = Path(str(item.fspath)).relative_to(_HERE).parts
-    return len(parts) > 1 and parts[0] in REALTIME_DIRS
+    return len(parts) > 1 and parts[0] in REALTIME_DIRS and item.get_closest_marker("cpu_bound") is None
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

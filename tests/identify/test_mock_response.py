@@ -16,6 +16,8 @@ from dgf_mav.identify.steps import step_figures, summarise
 from mock_autopilot.response import IDEAL, load_response
 from tests.identify.drive import drive
 
+pytestmark = pytest.mark.cpu_bound  # steps the physics directly: no socket, no clock
+
 
 def _close(mock: float | None, real: float | None, rel: float) -> bool:
     if real is None or mock is None:

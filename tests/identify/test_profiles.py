@@ -10,6 +10,8 @@ from dgf_mav.identify.profile import SHIPPED, dialect_profile, load_profile
 from mock_autopilot.response import SHIPPED as MOCK_SHIPPED
 from mock_autopilot.response import default_response, load_response
 
+pytestmark = pytest.mark.cpu_bound  # profiles and models only: no socket, no clock
+
 
 def test_the_mock_ships_the_products_profiles_byte_for_byte() -> None:
     assert SHIPPED == MOCK_SHIPPED

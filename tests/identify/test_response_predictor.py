@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from dgf_mav.flight.predictor import VelocityLagPredictor
 from dgf_mav.flight.response_predictor import GAIN_MAX, GAIN_MIN, ResponsePredictor
@@ -16,6 +17,8 @@ from dgf_mav.identify.script import standard_script
 from mock_autopilot.response import load_response
 
 from tests.identify.drive import hovering
+
+pytestmark = pytest.mark.cpu_bound  # steps the physics directly: no socket, no clock
 
 RATE = 200.0
 

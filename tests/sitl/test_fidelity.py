@@ -5,7 +5,9 @@ through the product's identification flight; the mock with that firmware's defau
 profile flies the same script over UDP. The acceptance figures (issue "Fidelity"): RMS of
 the velocity difference over the steps and their stops <= 0.15 m/s, time to 63 % and stop
 time within 20 %, speed reached within 0.1 m/s. The real vehicle comes from the tier's
-launcher fixture (one instance, booted at the mission's first spawn point).
+launcher fixture (one instance, booted at the mission's first spawn point), sped up (PX4 SIH
+runs in lockstep, so its response in its own seconds is the same at 3x: three runs here gave
+63 % at 0.925-0.938 s, 1.848-1.850 m/s, stop 9.11-9.23 s), which keeps both in CI.
 """
 from __future__ import annotations
 
@@ -23,14 +25,15 @@ from mock_autopilot.autopilot import BootTiming
 from mock_autopilot.swarm import MockSwarm
 from tests.ground.conftest import free_udp_base
 
-pytestmark = [pytest.mark.timeout(600), pytest.mark.long]  # ~4 min of real-time SITL
-MOCK_SCALE = 2.0
+pytestmark = pytest.mark.timeout(600)
+MOCK_SCALE = 4.0
+SPEEDUP = {"px4": 3.0, "ardupilot": 4.0}  # one instance: a third and a fifth of a core
 
 
 def _real(autopilot: str, sitl_swarms) -> IdRecord:
-    swarm = sitl_swarms.get(autopilot, 1)
+    swarm = sitl_swarms.get(autopilot, 1, speedup=SPEEDUP[autopilot])
     try:
-        opt = IdentifyOptions(ready_timeout_s=180.0, land=True)
+        opt = IdentifyOptions(ready_timeout_s=180.0, land=True, time_scale=SPEEDUP[autopilot])
         return asyncio.run(fly_script(parse_urls([swarm.url]), short_script(), opt, progress=print))[0]
     finally:
         sitl_swarms.discard()  # it has flown: the next test gets a fresh vehicle on the ground

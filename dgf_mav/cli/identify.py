@@ -181,4 +181,9 @@ def format_fit(rec: IdRecord, result: FitResult) -> list[str]:
             return "never" if v is None else f"{v:.2f} {unit}"
         lines.append(f"  2 m/s steps: 63 % at {show(steps['t63_s'], 's')}, 90 % at {show(steps['t90_s'], 's')}, "
                      f"speed reached {show(steps['reached_ms'], 'm/s')}, stop in {show(steps['stop_s'], 's')}")
+        truth = summarise(step_figures(rec, 2.0, source="truth")) if len(rec.truth) else None
+        if truth and truth["steps"]:
+            lines.append(f"  the same on the simulator's truth: 63 % at {show(truth['t63_s'], 's')}, "
+                         f"90 % at {show(truth['t90_s'], 's')}, speed reached {show(truth['reached_ms'], 'm/s')}, "
+                         f"stop in {show(truth['stop_s'], 's')}")
     return lines

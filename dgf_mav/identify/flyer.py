@@ -30,6 +30,7 @@ from dgf_mav.link.commands import CommandError, RetryPolicy
 from dgf_mav.link.dialects import Mode
 from dgf_mav.link.frames import Geodetic, MissionFrame
 from dgf_mav.link.session import VehicleSession
+from dgf_mav.link.truth import TRUTH_MESSAGES, truth_velocity
 from dgf_mav.link.telemetry import TelemetryTable
 from dgf_mav.link.transport import NetworkTransport, Transport
 from dgf_mav.link.urls import Endpoint
@@ -128,6 +129,14 @@ def _hook_recorder(v: _Vehicle, table: TelemetryTable) -> None:
             v.recorder.sample(float(table.sample_t[i]), table.local[i], table.vel[i])
 
     handlers[M.MAVLINK_MSG_ID_LOCAL_POSITION_NED] = on_local
+
+    def on_truth(msg, now: float) -> None:  # SITL's true state: the dialect already asks for it
+        vel = truth_velocity(msg)
+        if v.in_flight and vel is not None:
+            v.recorder.truth(now, vel)
+
+    for msgid in TRUTH_MESSAGES:
+        v.s.subscribe(msgid, on_truth)
 
 
 async def _background(vehicles: list[_Vehicle], clock: ScaledClock, opt: IdentifyOptions) -> None:

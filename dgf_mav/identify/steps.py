@@ -4,6 +4,12 @@ These are the numbers people compare vehicles by (and the acceptance figures of 
 against a real autopilot), taken per bare velocity step of the script along its axis: the
 step starts when its setpoint is first sent, "speed reached" is the mean over the last third
 of the step, the stop time is from the stop setpoint until speed stays below 0.2 m/s.
+
+``source`` picks the velocity judged: the telemetry's estimate (what the vehicle reports and
+the controller flies on), the simulator's truth, or ``best`` (truth where the record has it).
+On PX4 SIH the two differ where it matters most: its stop ends in a slow tail that crosses
+0.2 m/s at about 0.03 m/s per second, and its estimate is off by 0.13-0.29 m/s for seconds,
+so the stop time read on the estimate moved between 6.3 and 9.2 s over four real runs.
 """
 from __future__ import annotations
 
@@ -34,11 +40,11 @@ def _first_after(t: np.ndarray, mask: np.ndarray, t0: float) -> float | None:
     return float(t[hit[0]] - t0) if len(hit) else None
 
 
-def step_figures(rec: IdRecord, speed: float | None = None) -> list[StepFigures]:
+def step_figures(rec: IdRecord, speed: float | None = None, source: str = "estimate") -> list[StepFigures]:
     """Figures for every bare horizontal step (optionally only those of ``abs(speed)``)."""
     out: list[StepFigures] = []
     seg = rec.sp[:, 7].astype(int)
-    tm, vm = rec.meas[:, 0], rec.meas[:, 4:7]
+    tm, vm = rec.velocity(source)
     for k, label in enumerate(rec.labels):
         parts = label.split()
         if len(parts) != 3 or parts[2] != "step" or parts[0] not in ("north", "east") or parts[1] == "stop":

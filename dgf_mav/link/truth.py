@@ -23,9 +23,26 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from dgf_mav.link.frames import Geodetic, MissionFrame
 
-__all__ = ["TRUTH_MESSAGES", "TruthTable"]
+__all__ = ["TRUTH_MESSAGES", "TruthTable", "truth_velocity"]
 
 TRUTH_MESSAGES = frozenset({mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, mavlink.MAVLINK_MSG_ID_SIM_STATE})
+
+
+def truth_velocity(msg: mavlink.MAVLink_message) -> tuple[float, float, float] | None:
+    """The true NED velocity (m/s) in a HIL_STATE_QUATERNION or SIM_STATE; None for any other
+    message, one not simulated yet (all zeros, no position), or one with a non-finite field."""
+    msgid = msg.get_msgId()
+    if msgid == mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION:
+        placed = msg.lat != 0 or msg.lon != 0
+        vel = (msg.vx * 1e-2, msg.vy * 1e-2, msg.vz * 1e-2)
+    elif msgid == mavlink.MAVLINK_MSG_ID_SIM_STATE:
+        placed = bool(getattr(msg, "lat_int", 0) or getattr(msg, "lon_int", 0) or msg.lat or msg.lon)
+        vel = (float(msg.vn), float(msg.ve), float(msg.vd))
+    else:
+        return None
+    if not placed or not all(math.isfinite(v) and abs(v) < 1e3 for v in vel):
+        return None
+    return vel
 
 
 class TruthTable:

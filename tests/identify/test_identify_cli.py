@@ -12,6 +12,7 @@ import signal
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from dgf_mav.identify.profile import load_profile
@@ -26,9 +27,9 @@ SCALE = 2.0  # the mock shares two cores with the CLI and its fit: keep it light
 pytestmark = pytest.mark.timeout(240)
 
 
-def _swarm(base: int, profile: str = "px4_sih") -> MockSwarm:
+def _swarm(base: int, profile: str = "px4_sih", estimate_error: str | None = None) -> MockSwarm:
     swarm = MockSwarm(count=1, base_port=base, local_port_base=base + 1, time_scale=SCALE,
-                      boot=BootTiming(telemetry=0.5, heartbeat=1.0, ready=3.0))
+                      boot=BootTiming(telemetry=0.5, heartbeat=1.0, ready=3.0), estimate_error=estimate_error)
     swarm.physics.set_response(0, load_response(profile))
     return swarm
 
@@ -90,9 +91,11 @@ async def test_leaving_the_fence_stops_the_script_and_holds(tmp_path: Path) -> N
 
 
 async def test_ctrl_c_holds_the_vehicle_and_keeps_the_partial_record(tmp_path: Path) -> None:
+    """Also: a vehicle that streams its true state (here the mock with PX4 SIH's estimator
+    error, like PX4 SIH itself) has that velocity recorded beside the estimate."""
     base = free_udp_base(1)
     out = tmp_path / "id"
-    async with _swarm(base) as swarm:
+    async with _swarm(base, estimate_error="px4_sih") as swarm:
         proc = await _identify(f"udpin://127.0.0.1:{base}", "--short", "--time-scale", str(SCALE),
                                "--out", str(out))
         lines: list[str] = []
@@ -107,4 +110,12 @@ async def test_ctrl_c_holds_the_vehicle_and_keeps_the_partial_record(tmp_path: P
         assert swarm.state(0).armed
     assert proc.returncode == 1, (stdout.decode(), stderr.decode())
     assert "interrupted" in stderr.decode()
-    assert len(load_record(out, "record-1").sp) > 10
+    rec = load_record(out, "record-1")
+    assert len(rec.sp) > 10
+    assert (out / "record-1-truth.csv").exists() and len(rec.truth) > 20
+    t_est, v_est = rec.velocity("estimate")
+    t_true, v_true = rec.velocity("best")
+    assert t_true is not t_est and abs(t_true[0] - t_est[0]) < 5.0
+    # The estimate is off the truth by the error model's velocity bias, not identical to it.
+    off = np.interp(t_true, t_est, v_est[:, 0]) - v_true[:, 0]
+    assert 0.01 < float(np.sqrt(np.mean(off ** 2))) < 1.0

@@ -4,10 +4,17 @@ Each autopilot (PX4 SIH, ArduCopter SITL) flies the 2 m/s steps of the excitatio
 through the product's identification flight; the mock with that firmware's default response
 profile flies the same script over UDP. The acceptance figures (issue "Fidelity"): RMS of
 the velocity difference over the steps and their stops <= 0.15 m/s, time to 63 % and stop
-time within 20 %, speed reached within 0.1 m/s. The real vehicle comes from the tier's
-launcher fixture (one instance, booted at the mission's first spawn point), sped up (PX4 SIH
-runs in lockstep, so its response in its own seconds is the same at 3x: three runs here gave
-63 % at 0.925-0.938 s, 1.848-1.850 m/s, stop 9.11-9.23 s), which keeps both in CI.
+time within 20 %, speed reached within 0.1 m/s. The real vehicles come from the tier's
+launcher fixture (booted at the mission's spawn points), sped up (PX4 SIH runs in lockstep,
+so its response in its own seconds is the same at 3x: three runs here gave 63 % at
+0.925-0.938 s, 1.848-1.850 m/s), which keeps both in CI.
+
+Judged on the velocity the vehicle reports (what the profile models and the controller flies
+on). One PX4 SIH is not a stable reference for the stop time: its stop ends in a slow tail
+that crosses 0.2 m/s at ~0.03 m/s per second while its estimated velocity is off by
+0.13-0.29 m/s for seconds at a time, so one vehicle's two steps gave 6.3 to 9.2 s from run to
+run (the simulator's truth is worse: a lateral wander of 0.3-0.6 m/s that never lets the
+speed fall below 0.2). So three PX4 fly the script at once, and their six steps are averaged.
 """
 from __future__ import annotations
 
@@ -27,14 +34,15 @@ from tests.ground.conftest import free_udp_base
 
 pytestmark = pytest.mark.timeout(600)
 MOCK_SCALE = 4.0
-SPEEDUP = {"px4": 3.0, "ardupilot": 4.0}  # one instance: a third and a fifth of a core
+SPEEDUP = {"px4": 3.0, "ardupilot": 4.0}
+COUNT = {"px4": 3, "ardupilot": 1}  # about one core and a fifth of one
 
 
-def _real(autopilot: str, sitl_swarms) -> IdRecord:
-    swarm = sitl_swarms.get(autopilot, 1, speedup=SPEEDUP[autopilot])
+def _real(autopilot: str, sitl_swarms) -> list[IdRecord]:
+    swarm = sitl_swarms.get(autopilot, COUNT[autopilot], speedup=SPEEDUP[autopilot])
     try:
         opt = IdentifyOptions(ready_timeout_s=180.0, land=True, time_scale=SPEEDUP[autopilot])
-        return asyncio.run(fly_script(parse_urls([swarm.url]), short_script(), opt, progress=print))[0]
+        return asyncio.run(fly_script(parse_urls([swarm.url]), short_script(), opt, progress=print))
     finally:
         sitl_swarms.discard()  # it has flown: the next test gets a fresh vehicle on the ground
 
@@ -58,16 +66,19 @@ def _step_traces(rec: IdRecord, grid: np.ndarray) -> np.ndarray:
         if parts[2:] != ["step"] or parts[1] == "stop":
             continue
         t0 = rec.sp[seg == k][0, 0]
-        out.append(np.column_stack([np.interp(t0 + grid, rec.meas[:, 0], rec.meas[:, 4 + c]) for c in (0, 1)]))
+        t, vel = rec.velocity("estimate")
+        out.append(np.column_stack([np.interp(t0 + grid, t, vel[:, c]) for c in (0, 1)]))
     return np.array(out)
 
 
-def velocity_rms(real: IdRecord, mock: IdRecord) -> float:
+def velocity_rms(real: list[IdRecord], mock: IdRecord) -> float:
+    """RMS of the difference between each real vehicle's step traces and the mock's."""
     script = short_script()
     grid = np.arange(0.0, script.segments[0].duration + script.segments[1].duration, 0.05)
-    a, b = _step_traces(real, grid), _step_traces(mock, grid)
-    assert a.shape == b.shape and len(a) == 2, (a.shape, b.shape)
-    return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=2))))
+    b = _step_traces(mock, grid)
+    a = np.array([_step_traces(rec, grid) for rec in real])
+    assert a.shape[1:] == b.shape and len(b) == 2, (a.shape, b.shape)
+    return float(np.sqrt(np.mean(np.sum((a - b[None]) ** 2, axis=3))))
 
 
 @pytest.mark.parametrize("autopilot", [pytest.param("px4", marks=pytest.mark.sitl("px4")),
@@ -75,9 +86,11 @@ def velocity_rms(real: IdRecord, mock: IdRecord) -> float:
 def test_mock_matches_the_real_autopilot_on_the_step_script(autopilot: str, sitl_swarms) -> None:
     real = _real(autopilot, sitl_swarms)
     mock = asyncio.run(_mock(autopilot))
-    r, m = summarise(step_figures(real, 2.0)), summarise(step_figures(mock, 2.0))
+    assert len(real) == COUNT[autopilot] and all(len(rec.truth) > 100 for rec in real)  # truth recorded too
+    each = [step_figures(rec, 2.0) for rec in real]
+    r, m = summarise([f for figs in each for f in figs]), summarise(step_figures(mock, 2.0))
     rms = velocity_rms(real, mock)
-    print(f"{autopilot}: real {r}, mock {m}, RMS {rms:.3f} m/s")
+    print(f"{autopilot}: real {r} (per vehicle {[summarise(figs) for figs in each]}), mock {m}, RMS {rms:.3f} m/s")
     assert rms <= 0.15, (rms, r, m)
     assert abs(m["t63_s"] - r["t63_s"]) <= 0.2 * r["t63_s"], (r, m)
     assert abs(m["stop_s"] - r["stop_s"]) <= 0.2 * r["stop_s"], (r, m)

@@ -38,6 +38,7 @@ __all__ = ["AxisTracker", "LaneConfig", "Pipeline", "predicted_clearance"]
 AXIS_KP = 4.0  # 1/s²
 AXIS_KD = 4.0  # 1/s
 AXIS_ACCEL_MAX = 2.0  # m/s², at most what the σ1 pull itself gives at pass_gain 2
+LATERAL_WEIGHT = 0.5  # lane order: a metre off the axis counts as half a metre of depth (Pipeline.lane)
 
 
 
@@ -119,6 +120,14 @@ class Pipeline:
              leader: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Members in lane order (nearest the hole along the lane first), slot points and velocities.
 
+        "Nearest" is depth before the wall plus half the offset across the axis
+        (``LATERAL_WEIGHT``), not the straight distance: the head is granted only once it is in
+        front of the opening, and a head 3.5 m off the axis with the next UAV on the axis just
+        behind it could not get there past it (sim seed 4: the hole stood idle 8 s). N=8 mean
+        over seeds 0-4 40.4 → 37.5 s; N=28, 24, 16, 12 and 50 the same or faster, N=50 the same
+        least pair (4.44 m); at N=100 158.4 → 161.9 s and the least pair 4.13 → 3.84 m, the same
+        exit-versus-block pairs as before (docs/algorithm.md); weights 1 and 0.25 were worse.
+
         Slot ``k`` lies ``lane_start + k·lane_spacing`` before the hole on its axis. While the
         lane's ``leader`` (the last UAV granted, as ``(depth before the wall, speed along the
         normal)``) is farther back than that, the slots trail it instead, ``(k+1)·lane_spacing``
@@ -129,7 +138,8 @@ class Pipeline:
         leave less than a spacing to the slot ahead of it."""
         if members.size == 0:
             return members, np.empty((0, 2)), np.empty((0, 2))
-        dist = row_norm(q[members] - self.center[h])
+        rel = q[members] - self.center[h]
+        dist = np.abs(rel @ self.normal[h]) + LATERAL_WEIGHT * np.abs(rel @ self.tangent[h])
         order = members[np.argsort(dist, kind="stable")]
         cfg = self.cfg
         k = np.arange(order.size)

@@ -85,13 +85,25 @@ def test_lane_orders_by_distance_and_never_pulls_a_uav_back():
 def test_lane_slot_behind_the_head_makes_room_for_it():
     scene = one_hole_scene()
     ctrl = controller(scene, 2)
-    q = np.array([[43.0, 3.5], [42.0, 0.0]])  # head off the axis, the next one on it, abreast
+    q = np.array([[44.0, 3.0], [42.0, 0.0]])  # head off the axis, the next one on it, abreast
     s = scene.signed_distance(q)[:, 0]
     order, slots, _ = ctrl.pipeline.lane(0, q, s, np.arange(2))
     assert order.tolist() == [0, 1]
     # The second one would hold its place (it is ahead of its slot) and block the head's way
     # onto the axis; its slot stays a spacing behind the head's instead.
     assert slots[:, 0].tolist() == pytest.approx([45.0, 40.0])
+
+
+def test_a_uav_on_the_axis_leads_one_barely_nearer_but_off_to_the_side():
+    """Only a head in front of the opening is granted: a head 3.5 m off the axis, with the next
+    UAV on the axis a metre behind it, held the hole idle for 8 s (sim, seed 4)."""
+    scene = one_hole_scene()
+    ctrl = controller(scene, 2)
+    q = np.array([[43.0, 3.5], [42.0, 0.0]])  # 7.8 m from the hole's centre, and 8.0 m
+    s = scene.signed_distance(q)[:, 0]
+    order, _, _ = ctrl.pipeline.lane(0, q, s, np.arange(2))
+    assert order.tolist() == [1, 0]
+    assert ctrl.pipeline.aligned(0, q[1]) and not ctrl.pipeline.aligned(0, q[0])
 
 
 def test_lane_trails_a_moving_leader():

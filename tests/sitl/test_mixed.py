@@ -2,12 +2,16 @@
 ``dgf-mav sitl`` and flown with ``fly --connect``; then the operator's abort and a ``kill -9``
 of ``fly`` against the same swarm, checked by an independent observer on simulator truth.
 
-The tests share one swarm (a cold ArduCopter needs 30-45 s before GUIDED) and run in file
-order: the flight lands it, the abort leaves it holding (the observer lands it after), the
-kill hands it to its failsafes (the swarm is discarded after). The swarm runs at 2x (PX4 SIH's
-PX4_SIM_SPEED_FACTOR, ArduCopter's --speedup; ``fly --time-scale 2``), which keeps all three
-in CI: 4 PX4 + 4 ArduCopter at 2x take ~1.3 of the 2 cores, and the loop kept its period.
-Waits and holds are judged in the vehicles' seconds.
+The abort and the kill share one swarm (a cold ArduCopter needs 30-45 s before GUIDED) and run
+in file order: the abort leaves it holding (the observer lands it after), the kill hands it to
+its failsafes (the swarm is discarded after). They run at 2x (PX4 SIH's PX4_SIM_SPEED_FACTOR,
+ArduCopter's --speedup; ``fly --time-scale 2``): 4 PX4 + 4 ArduCopter at 2x take ~1.3 of the
+2 cores, and waits and holds are judged in the vehicles' seconds. The full flight is in the
+long tier at 1x: at 2x inside a CI run two real ArduCopters collided behind a hole. Their
+truth shows why: for ~6 s they advanced 0.5-1.2 m per mission second while reporting 1.8 m/s
+(ArduCopter SITL behind its 2x schedule), then 1.1-1.5 m per 0.1 mission second (catching up),
+faster than any setpoint could act. Two 2x flights on a quiet machine were clean (40.5 and
+53.4 s, truth 3.96 and 4.03 m).
 """
 from __future__ import annotations
 
@@ -76,11 +80,13 @@ def _land(ports: list[int], timeout: float = 90.0) -> None:
 
 
 @pytest.mark.sitl("px4", "ardupilot")
+@pytest.mark.long
 @pytest.mark.timeout(480)
 def test_mixed_4_px4_4_ardupilot_two_holes(tmp_path: Path, sitl_swarms) -> None:
-    swarm = _swarm(sitl_swarms)
+    swarm = sitl_swarms.get(AUTOPILOTS, 8, MISSION)  # real time: see the module's docstring
     rec = tmp_path / "rec"
-    r = fly(str(MISSION), "--connect", swarm.url, *READY, "--land", "--out", str(rec), "--quiet", timeout=450)
+    r = fly(str(MISSION), "--connect", swarm.url, "--ready-timeout", "150", "--land", "--out", str(rec), "--quiet",
+            timeout=450)
     m = read_metrics(rec)
     print(metric_line("mixed 4 px4 + 4 ardupilot two_holes", m))
     assert_flight_succeeded(m, 8)

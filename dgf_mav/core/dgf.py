@@ -38,11 +38,12 @@ from dgf_mav.core.flocking import (
 )
 from dgf_mav.core.gathering import slot_offsets
 from dgf_mav.core.games import passage_round
-from dgf_mav.core.obstacles import Scene
+from dgf_mav.core.obstacles import IN_HOLE_DEPTH, Scene
 from dgf_mav.core.params import MODES, GameParams, MotionState, StepOutput
 from dgf_mav.core.passage import AxisTracker, Pipeline
 from dgf_mav.core.pipelined import pipelined_level
-from dgf_mav.core.separation import Braking, limit_closing
+from dgf_mav.core.separation import Braking, limit_closing, yield_shares
+from dgf_mav.core.vectors import clamp_norm, within_limit
 
 __all__ = ["Controller", "GameParams", "MotionState", "StepOutput"]  # the last three re-exported
 
@@ -53,7 +54,7 @@ class Controller:
     def __init__(self, scene: Scene, n: int, *, flocking: FlockingParams = FlockingParams(),
                  game: GameParams = GameParams(), algo: str = "dgf", dt: float = 0.05,
                  wall_keep_out: float = 0.0, separation_floor: float = 0.0,
-                 braking: Braking | None = None) -> None:
+                 braking: Braking | None = None, max_accel: float = float("inf")) -> None:
         if algo not in ("dgf", "flocking"):
             raise ValueError(f"unknown algorithm {algo!r} (use dgf or flocking)")
         if game.mode not in MODES:
@@ -67,6 +68,7 @@ class Controller:
         self.wall_keep_out = wall_keep_out  # > 0: hard floor under uβ (see Scene.wall_barrier)
         self.separation_floor = separation_floor  # > 0: pair closing-speed cap (core.separation)
         self.separation_capped = 0  # pair-cycles the cap acted on, for the metrics
+        self.max_accel = max_accel  # the vehicles' limit: the barrier's corrections must fit in it
         self.set_braking(braking or Braking.uniform(n, lag=dt, decel=4.0))
         walls, holes = len(scene.walls), len(scene.holes)
         self.stage = np.zeros(n, dtype=np.int16)  # index of the next wall to cross
@@ -153,9 +155,14 @@ class Controller:
         if self.pipelined and self.algo == "dgf":
             u, _ = self.pipeline.gate(q, p, u, s, self.dt, self.stage)
         if self.separation_floor > 0:
-            u, capped = limit_closing(q, p, u, self.dt, self.separation_floor, self.braking, active,
-                                      self._separation_reach, yields=self.state != MotionState.S3)
+            nominal = clamp_norm(u, self.max_accel)  # what the vehicle would do without the barrier
+            shares = yield_shares(self.state, self.pass_hole, self.stage, self._hole_wall, s,
+                                  IN_HOLE_DEPTH + self.params.d_obstacle)
+            u, capped = limit_closing(q, p, nominal, self.dt, self.separation_floor, self.braking, active,
+                                      self._separation_reach, yields=shares)
             self.separation_capped += capped
+            if capped:
+                u = within_limit(u - nominal, nominal, self.max_accel)
         if self.wall_keep_out > 0:
             u, _ = self.scene.wall_barrier(q, p, u, self.dt, keep_out=self.wall_keep_out,
                                            zone=self.params.r_obstacle)

@@ -38,6 +38,12 @@ __all__ = ["AxisTracker", "LaneConfig", "Pipeline", "predicted_clearance"]
 AXIS_KP = 4.0  # 1/s²
 AXIS_KD = 4.0  # 1/s
 AXIS_ACCEL_MAX = 2.0  # m/s², at most what the σ1 pull itself gives at pass_gain 2
+# A lane head nearer the wall than ALIGN_DEPTH must be nearer the axis than the half-width, down
+# to ALIGN_FLOOR of it at the plane: onto_axis needs ~2 s (AXIS_ACCEL_MAX) to bring a UAV in
+# from the edge, and one granted at the edge 2.3 m before the wall was stopped by the gate
+# there, pushed along the wall by the edge's β term and met the passer behind at 3.89 m (sim N=100).
+ALIGN_DEPTH = 4.0  # m
+ALIGN_FLOOR = 0.3
 LATERAL_WEIGHT = 0.5  # lane order: a metre off the axis counts as half a metre of depth (Pipeline.lane)
 
 
@@ -125,8 +131,8 @@ class Pipeline:
         front of the opening, and a head 3.5 m off the axis with the next UAV on the axis just
         behind it could not get there past it (sim seed 4: the hole stood idle 8 s). N=8 mean
         over seeds 0-4 40.4 → 37.5 s; N=28, 24, 16, 12 and 50 the same or faster, N=50 the same
-        least pair (4.44 m); at N=100 158.4 → 161.9 s and the least pair 4.13 → 3.84 m, the same
-        exit-versus-block pairs as before (docs/algorithm.md); weights 1 and 0.25 were worse.
+        least pair (4.44 m); at N=100 158.4 → 161.9 s (docs/algorithm.md); weights 1 and 0.25
+        were worse.
 
         Slot ``k`` lies ``lane_start + k·lane_spacing`` before the hole on its axis. While the
         lane's ``leader`` (the last UAV granted, as ``(depth before the wall, speed along the
@@ -135,7 +141,8 @@ class Pipeline:
         at fixed slots and starting from rest after every grant. A slot does not lie farther
         back than the UAV already is (nor inside the hole's slab): a UAV ahead of its slot only
         moves onto the axis and waits for the file in front of it to advance, unless that would
-        leave less than a spacing to the slot ahead of it."""
+        leave less than a spacing to the slot ahead of it. One nearer the wall than the
+        ``leader`` waits beside the axis, at least d off it, until the passers are by."""
         if members.size == 0:
             return members, np.empty((0, 2)), np.empty((0, 2))
         rel = q[members] - self.center[h]
@@ -160,6 +167,14 @@ class Pipeline:
         depth = chained
         speed = np.where(capped, 0.0, speed)
         slots = self.center[h] - self.normal[h] * depth[:, None]
+        if leader is not None:
+            # A member nearer the wall than the last passer (it came in from the side after that
+            # grant) waits beside the axis, not on it: on the axis it stood in the passers' way
+            # at the wall, where neither could give way (sim N=100: 3.96 m).
+            lat = rel[np.argsort(dist, kind="stable")] @ self.tangent[h]
+            ahead = depth_own < leader[0]
+            side = np.where(lat >= 0.0, 1.0, -1.0) * np.maximum(np.abs(lat), self.params.d)
+            slots = slots + self.tangent[h] * np.where(ahead, side, 0.0)[:, None]
         return order, slots, speed[:, None] * self.normal[h][None]
 
     # -- grant ------------------------------------------------------------------------------
@@ -233,11 +248,15 @@ class Pipeline:
         return np.einsum("ij,ij->i", q - self.center[holes], t), np.einsum("ij,ij->i", p, t)
 
     def aligned(self, h: int, q: np.ndarray) -> bool:
-        """Whether a UAV at ``q`` is in front of the opening (within its half-width of the axis).
+        """Whether a UAV at ``q`` is in front of the opening: within its half-width of the axis,
+        and nearer the axis than that once it is within ``ALIGN_DEPTH`` of the wall.
 
         Only such a lane head is granted: granting one off to the side sends it diagonally at
         the hole's edge (a funnel of 0.25-0.5 m per metre of depth was measured slower)."""
-        return bool(abs((q - self.center[h]) @ self.tangent[h]) <= self.half_width[h])
+        rel = q - self.center[h]
+        depth = max(-float(rel @ self.normal[h]), 0.0)
+        allowed = self.half_width[h] * min(1.0, max(ALIGN_FLOOR, depth / ALIGN_DEPTH))
+        return bool(abs(rel @ self.tangent[h]) <= allowed)
 
     # -- gate -------------------------------------------------------------------------------
     def gate(self, q: np.ndarray, p: np.ndarray, u: np.ndarray, s: np.ndarray, dt: float,

@@ -12,8 +12,9 @@ and removes any excess of the next velocity (``p + u·dt``) along the pair's axi
 UAV, or all of it on the one that yields: a UAV passing a hole is never pushed (as in S3 it
 feels no inter-UAV force), since a sideways push there, on top of a position estimate a few
 decimetres off, is a touch of the hole's edge (seen on real PX4). Motion across the axis is left
-alone, so UAVs slide past each other instead of stopping. Corrections of every pair are summed
-(one Jacobi pass): a UAV squeezed from two sides gets both.
+alone, so UAVs slide past each other instead of stopping. The corrections are repeated on the
+corrected velocities until no pair closes too fast: a UAV held off one neighbour must not be
+pushed into the next (:func:`limit_closing`).
 
 Pure numpy; the controller applies it after its own terms (see ``Controller.step``), so the
 simulator and every flight share it.
@@ -24,7 +25,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Braking", "closing_speed_limit", "limit_closing"]
+from dgf_mav.core.flocking import neighbour_pairs
+from dgf_mav.core.params import MotionState
+
+__all__ = ["Braking", "PASSES", "PASSER_YIELD", "closing_speed_limit", "limit_closing", "yield_shares"]
+
+PASSES = 16  # rounds of corrections per step at most (see limit_closing)
+RELAX = 1.5  # over-relaxation of the mean correction (see limit_closing)
+PASSER_YIELD = 0.05  # a passer's share against a full 1, once clear of its opening (see yield_shares)
 
 
 @dataclass
@@ -49,45 +57,96 @@ def closing_speed_limit(gap: np.ndarray, lag: np.ndarray, decel: np.ndarray) -> 
 
 
 def limit_closing(q: np.ndarray, p: np.ndarray, u: np.ndarray, dt: float, floor: float, braking: Braking,
-                  active: np.ndarray, reach: float, yields: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+                  active: np.ndarray, reach: float, yields: np.ndarray | None = None,
+                  passes: int = PASSES) -> tuple[np.ndarray, int]:
     """``u`` with every active pair's closing speed capped; also how many pairs were capped.
 
     ``yields`` (N,) marks the UAVs that may be pushed (default all); a pair of which neither
     yields shares the correction.
 
     Only pairs closer than ``reach`` are looked at: farther apart, no speed the mission allows
-    needs capping, and the flocking terms already ignore them."""
+    needs capping, and the flocking terms already ignore them.
+
+    Why up to ``passes`` rounds and not one: a UAV held back from one neighbour is pushed into
+    another, and in a crowd (the gathering behind a hole at N=100) one round left pairs at
+    3.94 m against a 4.45 m floor. Each round applies the corrections again on the corrected
+    velocities, a UAV in several capped pairs taking their mean (the plain sum overshoots and
+    oscillates in a crowd), over-relaxed by RELAX after the first round (the plain mean settles a
+    chain of four behind a passer only after ~30 rounds), until no pair closes faster than it
+    may. Sim N=100, seeds 0-4, with ``yield_shares``: least pair 4.42 m.
+    """
     idx = np.flatnonzero(active)
     if idx.size < 2:
         return u, 0
-    qa = q[idx]
-    diff = qa[:, None, :] - qa[None, :, :]  # i minus j
-    dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
-    iu, ju = np.triu_indices(idx.size, k=1)
-    r = dist[iu, ju]
-    near = r < reach
-    if not near.any():
+    # Only pairs that could be closing too fast at the swarm's fastest relative speed (with room
+    # for what the corrections add) are looked at, through the flocking terms' neighbour search:
+    # no N² matrix, and a slow crowd costs little however dense it is.
+    v_top = 2.0 * float(np.sqrt(np.einsum("ij,ij->i", p[idx] + u[idx] * dt, p[idx] + u[idx] * dt).max()))
+    v_top = 1.5 * v_top + 0.5
+    lag_top, decel_low = float(braking.lag[idx].max()), float(braking.decel[idx].min())
+    reach = min(reach, floor + v_top * lag_top + v_top * v_top / (2.0 * max(decel_low, 1e-6)))
+    iu, ju = neighbour_pairs(q[idx], reach)
+    if iu.size == 0:
         return u, 0
-    iu, ju, r = iu[near], ju[near], r[near]
-    e = diff[iu, ju] / np.maximum(r, 1e-9)[:, None]  # unit vector from j to i
-    v_next = p[idx] + u[idx] * dt
-    closing = -np.einsum("ij,ij->i", v_next[iu] - v_next[ju], e)
     gi, gj = idx[iu], idx[ju]
+    diff = q[gi] - q[gj]
+    r = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+    e = diff / np.maximum(r, 1e-9)[:, None]  # unit vector from j to i
     lag = np.maximum(braking.lag[gi], braking.lag[gj])
     decel = np.minimum(braking.decel[gi], braking.decel[gj])
-    excess = closing - closing_speed_limit(r - floor, lag, decel)
-    capped = excess > 0.0
-    if not capped.any():
-        return u, 0
-    gi, gj = gi[capped], gj[capped]
+    allowed = closing_speed_limit(r - floor, lag, decel)
     if yields is None:
         share_i = np.full(gi.size, 0.5)
     else:
         wi, wj = yields[gi].astype(float), yields[gj].astype(float)
         both = wi + wj
         share_i = np.where(both > 0, wi / np.maximum(both, 1e-9), 0.5)
-    push = (excess[capped] / dt)[:, None] * e[capped]
-    du = np.zeros_like(u)
-    np.add.at(du, gi, share_i[:, None] * push)
-    np.add.at(du, gj, -(1.0 - share_i)[:, None] * push)
-    return u + du, int(capped.sum())
+    u0 = u
+    u = u.copy()
+    v = p[gi] + u[gi] * dt - (p[gj] + u[gj] * dt)
+    excess0 = -np.einsum("ij,ij->i", v, e) - allowed
+    first = int(np.count_nonzero(excess0 > 1e-9))
+    if first == 0:
+        return u, 0
+    work = np.flatnonzero(excess0 > 1e-9)
+    for k in range(max(1, passes)):
+        if k:
+            # A pair's closing speed changes by at most its two UAVs' corrections so far: only
+            # pairs within that of their limit can be capped now (most of a crowd's are not).
+            dv = np.sqrt(np.einsum("ij,ij->i", u - u0, u - u0)) * dt
+            work = np.flatnonzero(excess0 + dv[gi] + dv[gj] > 1e-9)
+            wi, wj = gi[work], gj[work]
+            v = p[wi] + u[wi] * dt - (p[wj] + u[wj] * dt)
+            excess = -np.einsum("ij,ij->i", v, e[work]) - allowed[work]
+            hit = excess > 1e-9
+            if not hit.any():
+                break
+            work, excess = work[hit], excess[hit]
+        else:
+            excess = excess0[work]
+        ci, cj = gi[work], gj[work]
+        count = np.bincount(np.concatenate([ci, cj]), minlength=u.shape[0])
+        scale = (RELAX if k else 1.0) / np.maximum(count, 1)  # the first round exact for a lone pair
+        push = (excess / dt)[:, None] * e[work]
+        np.add.at(u, ci, (share_i[work] * scale[ci])[:, None] * push)
+        np.add.at(u, cj, -((1.0 - share_i[work]) * scale[cj])[:, None] * push)
+    return u, first
+
+
+def yield_shares(state: np.ndarray, pass_hole: np.ndarray, stage: np.ndarray, hole_wall: np.ndarray,
+                 s: np.ndarray, clear: float) -> np.ndarray:
+    """How much the barrier may push each UAV (its share against a full 1), for ``yields``.
+
+    A passer before its wall or in the opening (``s``, distance past each wall, below
+    ``clear``) not at all: a sideways push there is a touch of the hole's edge. One clear of
+    the opening a little (``PASSER_YIELD``): when it did not give way at all it drove a chain
+    of UAVs gathered near the exit into each other, which no UAV of the chain could stop
+    (4.35 m, sim N=100 over seeds 0-4); giving way fully slowed every passer (160.8 → 170 s),
+    0.05 keeps the chain apart (4.43 m) for 2 s (162.9 s)."""
+    shares = (state != MotionState.S3).astype(float)
+    idx = np.flatnonzero((shares == 0.0) & (pass_hole >= 0))
+    if idx.size:
+        w = hole_wall[pass_hole[idx]]
+        past = (stage[idx] > w) & (s[idx, w] > clear)
+        shares[idx] = np.where(past, PASSER_YIELD, 0.0)
+    return shares

@@ -84,6 +84,7 @@ def make_controller(mission: Mission, *, algo: str = "dgf", n: int | None = None
         wall_keep_out=wall_keep_out(mission),
         separation_floor=separation_floor(mission, algo),
         braking=ideal_braking(mission, count),
+        max_accel=mission.control.max_accel,
     )
     controller.set_braking(controller.braking, max_closing=2.0 * mission.control.max_speed)
     return controller

@@ -106,6 +106,32 @@ def test_a_uav_on_the_axis_leads_one_barely_nearer_but_off_to_the_side():
     assert ctrl.pipeline.aligned(0, q[1]) and not ctrl.pipeline.aligned(0, q[0])
 
 
+def test_a_head_at_the_edge_of_the_opening_is_granted_far_out_not_at_the_wall():
+    """Granted at the edge 2.3 m before the wall, a head was stopped by the gate, slid along
+    the wall and met the passer behind it at 3.89 m (sim N=100): near the wall it must be
+    nearer the axis, since onto_axis needs about 2 s to bring it in from the edge."""
+    pipe = controller(one_hole_scene(), 1).pipeline
+    assert pipe.aligned(0, np.array([40.0, 1.7]))  # 10 m out: within the half-width will do
+    assert not pipe.aligned(0, np.array([47.7, 1.7]))  # 2.3 m out at the edge: not yet
+    assert pipe.aligned(0, np.array([47.7, 0.5]))
+    assert not pipe.aligned(0, np.array([49.5, 0.7]))  # at the wall only the middle of the opening
+
+
+def test_a_member_nearer_the_wall_than_the_last_passer_waits_beside_the_axis():
+    """One that came in from the side after the last grant stood on the axis in front of the
+    passer, at the wall where neither could give way (sim N=100: 3.96 m)."""
+    scene = one_hole_scene()
+    ctrl = controller(scene, 3)
+    q = np.array([[46.0, 2.5], [47.0, -1.0], [20.0, 0.5]])
+    s = scene.signed_distance(q)[:, 0]
+    order, slots, _ = ctrl.pipeline.lane(0, q, s, np.arange(3), leader=(15.0, 1.8))  # passer 15 m out
+    lateral = dict(zip(order.tolist(), slots[:, 1].tolist()))
+    assert lateral[0] == pytest.approx(PARAMS.d) and lateral[1] == pytest.approx(-PARAMS.d)  # each on its side
+    assert lateral[2] == 0.0  # behind the passer: on the axis, as before
+    _, plain, _ = ctrl.pipeline.lane(0, q, s, np.arange(3))  # nobody passing: all on the axis
+    assert np.allclose(plain[:, 1], 0.0)
+
+
 def test_lane_trails_a_moving_leader():
     scene = one_hole_scene()
     ctrl = controller(scene, 2)

@@ -26,7 +26,10 @@ async def test_loss_delay_jitter_and_duplicates_still_succeed(tmp_path) -> None:
     m = o.metrics
     # Everyone through, no collision, safe stop. DGF itself may graze the wall at this delay on
     # a loaded machine (metrics say so: wall_crashes, success False), so that is not asserted.
-    assert m["passed"] == N and m["collisions"] == 0, m
+    # Seen once in a CI run (2026-12-22): 0 passed, every parameter read and fence upload
+    # unanswered; the fields below say which phase the link died in if it happens again.
+    why = {k: m.get(k) for k in ("passed", "collisions", "error", "phase_reached", "excluded", "aborted", "link")}
+    assert m["passed"] == N and m["collisions"] == 0, why
     assert o.safe_stop
     # the link really was bad, and the record shows the controller coped with it
     assert m["link"]["command_retries"] > 0 and m["link"]["stray_acks"] > 0  # lost and duplicated acks

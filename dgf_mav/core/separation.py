@@ -28,7 +28,8 @@ import numpy as np
 from dgf_mav.core.flocking import neighbour_pairs
 from dgf_mav.core.params import MotionState
 
-__all__ = ["Braking", "PASSES", "PASSER_YIELD", "closing_speed_limit", "limit_closing", "yield_shares"]
+__all__ = ["Braking", "PASSES", "PASSER_YIELD", "closing_speed_limit", "limit_closing", "stopping_points",
+           "yield_shares"]
 
 PASSES = 16  # rounds of corrections per step at most (see limit_closing)
 RELAX = 1.5  # over-relaxation of the mean correction (see limit_closing)
@@ -150,3 +151,16 @@ def yield_shares(state: np.ndarray, pass_hole: np.ndarray, stage: np.ndarray, ho
         past = (stage[idx] > w) & (s[idx, w] > clear)
         shares[idx] = np.where(past, PASSER_YIELD, 0.0)
     return shares
+
+
+def stopping_points(q: np.ndarray, v: np.ndarray, braking: Braking | None) -> np.ndarray:
+    """Where each UAV at ``q`` moving at ``v`` comes to rest if told to stop now: its reaction
+    lag at speed, then its deceleration (``q`` itself without braking figures)."""
+    q = np.asarray(q, dtype=float)
+    if braking is None or len(braking.lag) != len(q):
+        return q.copy()
+    v = np.asarray(v, dtype=float)
+    speed = np.sqrt(np.einsum("ij,ij->i", v, v))
+    reach = speed * braking.lag + speed * speed / (2.0 * np.maximum(braking.decel, 1e-6))
+    ahead = v / np.maximum(speed, 1e-9)[:, None] * reach[:, None]
+    return q + np.where(np.isfinite(ahead), ahead, 0.0)

@@ -28,6 +28,7 @@ from dgf_mav.analysis.metrics import MetricsAccumulator
 from dgf_mav.analysis.truth import TruthScorer
 from dgf_mav.analysis.settle import SettleRule
 from dgf_mav.core.interface import ControllerFactory, SwarmController, resolve_controller
+from dgf_mav.core.separation import stopping_points
 from dgf_mav.errors import DgfMavError, InternalError
 from dgf_mav.flight import phases
 from dgf_mav.flight.backstops import audit as audit_backstops
@@ -172,9 +173,14 @@ class Flight:
             self._abort.set()
 
     def pause(self) -> None:
-        """Hold in place (zero velocity in OFFBOARD); the game's clock stops."""
+        """Hold where each vehicle comes to rest (position hold in OFFBOARD); the game's clock stops.
+
+        Why not where it was: a vehicle paused at cruise overshoots that point by its stopping
+        distance and then flew back to it (the mock's PX4, 1.2 m in under 2 mission seconds
+        after it looked at rest); stopping ahead holds the same ground without the return."""
         if not self.paused:
-            self._hold_at = self.table.snapshot().ned[:, :2].copy()
+            snap = self.table.snapshot()
+            self._hold_at = stopping_points(snap.ned[:, :2], snap.vel[:, :2], getattr(self.controller, "braking", None))
             self.paused = True
             self._paused_since = self.clock.now()
             self.event("pause")

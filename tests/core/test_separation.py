@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from dgf_mav.core.params import MotionState
-from dgf_mav.core.separation import PASSER_YIELD, Braking, closing_speed_limit, limit_closing, yield_shares
+from dgf_mav.core.separation import (PASSER_YIELD, Braking, closing_speed_limit, limit_closing, stopping_points,
+                                     yield_shares)
 from dgf_mav.core.vectors import within_limit
 
 DT = 0.05
@@ -114,3 +115,13 @@ def test_a_passer_gives_way_a_little_only_once_clear_of_its_opening():
     shares = yield_shares(state, pass_hole, stage, np.array([0]), s, clear=2.5)
     assert shares.tolist() == [0.0, 0.0, PASSER_YIELD, 1.0]
     assert 0.0 < PASSER_YIELD < 0.5
+
+
+def test_a_paused_uav_holds_where_it_comes_to_rest_not_where_it_was():
+    q = np.array([[0.0, 0.0], [10.0, 0.0]])
+    v = np.array([[2.0, 0.0], [0.0, 0.0]])
+    braking = Braking(lag=np.array([0.5, 0.5]), decel=np.array([1.0, 1.0]))
+    stop = stopping_points(q, v, braking)
+    assert stop[0].tolist() == pytest.approx([2.0 * 0.5 + 4.0 / 2.0, 0.0])  # lag at speed, then braking
+    assert stop[1].tolist() == [10.0, 0.0]  # at rest: where it is
+    assert stopping_points(q, v, None).tolist() == q.tolist()  # no braking figures: where it was

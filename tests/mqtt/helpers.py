@@ -25,6 +25,7 @@ class Subscriber:
         self.topics = topics
         self.client_args = client_args
         self.messages: dict[str, list[dict[str, Any]]] = {t: [] for t in topics}
+        self.arrived: dict[str, list[float]] = {t: [] for t in topics}  # loop time of each message
         self.raw: list[tuple[str, bytes]] = []
         self._task: asyncio.Task[None] | None = None
         self._ready = asyncio.Event()
@@ -50,6 +51,7 @@ class Subscriber:
                 for topic in self.topics:
                     if message.topic.matches(topic):
                         self.messages[topic].append(json.loads(payload))
+                        self.arrived[topic].append(asyncio.get_running_loop().time())
 
     def kinds(self, topic: str) -> list[str]:
         return [m.get("kind") for m in self.messages[topic]]

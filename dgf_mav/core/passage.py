@@ -147,7 +147,8 @@ class Pipeline:
             return members, np.empty((0, 2)), np.empty((0, 2))
         rel = q[members] - self.center[h]
         dist = np.abs(rel @ self.normal[h]) + LATERAL_WEIGHT * np.abs(rel @ self.tangent[h])
-        order = members[np.argsort(dist, kind="stable")]
+        rank = np.argsort(dist, kind="stable")
+        order = members[rank]
         cfg = self.cfg
         k = np.arange(order.size)
         depth_slot = cfg.lane_start + cfg.lane_spacing * k
@@ -171,7 +172,7 @@ class Pipeline:
             # A member nearer the wall than the last passer (it came in from the side after that
             # grant) waits beside the axis, not on it: on the axis it stood in the passers' way
             # at the wall, where neither could give way (sim N=100: 3.96 m).
-            lat = rel[np.argsort(dist, kind="stable")] @ self.tangent[h]
+            lat = rel[rank] @ self.tangent[h]
             ahead = depth_own < leader[0]
             side = np.where(lat >= 0.0, 1.0, -1.0) * np.maximum(np.abs(lat), self.params.d)
             slots = slots + self.tangent[h] * np.where(ahead, side, 0.0)[:, None]

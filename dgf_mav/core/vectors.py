@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["clamp_norm"]
+__all__ = ["clamp_norm", "within_limit"]
 
 
 def clamp_norm(v: np.ndarray, limit: float) -> np.ndarray:

@@ -10,7 +10,8 @@ import math
 from datetime import datetime, timezone
 from pathlib import Path
 
-__all__ = ["add_common", "default_out_dir", "fraction", "milliseconds", "positive_float", "positive_int"]
+__all__ = ["add_common", "default_out_dir", "fraction", "milliseconds", "non_negative_float", "positive_float",
+           "positive_int"]
 
 
 def positive_int(text: str) -> int:
@@ -34,6 +35,13 @@ def positive_float(text: str) -> float:
     value = _number(text)
     if not value > 0 or math.isinf(value):
         raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    value = _number(text)
+    if not value >= 0 or math.isinf(value):
+        raise argparse.ArgumentTypeError(f"must be zero or a positive number, got {text}")
     return value
 
 

@@ -13,17 +13,18 @@ import asyncio
 import contextlib
 import signal
 import time
+from dataclasses import replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from dgf_mav.cli.args import add_common, positive_float
+from dgf_mav.cli.args import add_common, non_negative_float, positive_float
 from dgf_mav.errors import DgfMavError, InputError
 from dgf_mav.identify.flyer import ExcitationFailed, IdentifyOptions, fly_script
 from dgf_mav.identify.profile import Profile, write_profile
 from dgf_mav.identify.record import IdRecord, load_record
 from dgf_mav.identify.script import Script, short_script, standard_script
-from dgf_mav.identify.steps import step_figures, summarise
+from dgf_mav.identify.steps import mean_step_figures, step_figures, summarise
 from dgf_mav.link.urls import parse_urls
 
 if TYPE_CHECKING:  # the fit needs scipy.optimize (half a second): imported when a fit runs
@@ -68,6 +69,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--ready-timeout", type=positive_float, default=90.0, metavar="S",
                    help="wall seconds to wait for each vehicle to be ready (default 90)")
     p.add_argument("--land", action="store_true", help="land after the script (default: hold)")
+    p.add_argument("--stagger", type=non_negative_float, default=0.0, metavar="S",
+                   help="vehicle seconds between one vehicle's script start and the next's (SITL clones "
+                        "share one noise sequence: stagger them so a joint fit averages it out)")
     p.add_argument("--from-record", type=Path, metavar="DIR",
                    help="refit the records in DIR (written by an earlier identify) instead of flying")
     add_common(p)
@@ -96,7 +100,8 @@ def run_identify(args: argparse.Namespace) -> int:
         endpoints = parse_urls(args.urls)
         opt = IdentifyOptions(altitude=args.altitude, fence_radius=args.fence, min_altitude=args.min_altitude,
                               max_altitude=args.max_altitude, time_scale=args.time_scale,
-                              ready_timeout_s=args.ready_timeout, land=args.land)
+                              ready_timeout_s=args.ready_timeout, land=args.land,
+                              stagger_s=args.stagger)
         records, stopped = asyncio.run(_fly(endpoints, _script(args), opt, say))
         for rec in records:
             if len(rec.sp):
@@ -119,7 +124,41 @@ def run_identify(args: argparse.Namespace) -> int:
         for line in format_fit(rec, result):
             print(line)
         print(f"  profile: {path}")
+    failed += _joint_profiles(records, out, "identify" if not args.short else "short")
     return 1 if failed else 0
+
+
+def _joint_profiles(records: list[IdRecord], out: Path, script: str) -> int:
+    """One profile per autopilot fitted over all its vehicles' records (when it has several).
+
+    Why: a swarm of one airframe wants one profile, and the joint fit averages out what each
+    vehicle's estimator adds (see :func:`dgf_mav.identify.fit.fit_records`)."""
+    from dgf_mav.identify.fit import fit_records
+
+    failed = 0
+    by_autopilot: dict[str, list[IdRecord]] = {}
+    for rec in records:
+        by_autopilot.setdefault(rec.autopilot or "vehicle", []).append(rec)
+    for autopilot, recs in by_autopilot.items():
+        if len(recs) < 2:
+            continue
+        try:
+            result = fit_records(recs)
+        except ValueError as err:
+            print(f"{autopilot} (joint): cannot fit: {err}")
+            failed += 1
+            continue
+        profile = profile_from_fit(recs[0], result, script)
+        profile = replace(profile, name=f"{autopilot}-joint", steps=mean_step_figures(recs, 2.0),
+                          source={**profile.source, "sysid": [rec.sysid for rec in recs]})
+        path = write_profile(profile, out / f"profile-{autopilot}-joint.yaml")
+        print(f"{autopilot}: one fit over {len(recs)} vehicles' records, {result.samples} samples: RMS "
+              f"{result.rms:.3f} m/s horizontal"
+              + (f", {result.rms_steps2:.3f} m/s over the 2 m/s steps" if result.rms_steps2 is not None else ""))
+        for line in format_fit(recs[0], result)[1:3]:
+            print(line)
+        print(f"  profile: {path}")
+    return failed
 
 
 async def _fly(endpoints, script: Script, opt: IdentifyOptions, say) -> tuple[list[IdRecord], DgfMavError | None]:

@@ -17,7 +17,7 @@ from scipy.optimize import least_squares
 from dgf_mav.identify.model import PARAM_BOUNDS, ResponseParams, simulate
 from dgf_mav.identify.record import IdRecord
 
-__all__ = ["FitResult", "fit_record", "model_error", "replay"]
+__all__ = ["FitResult", "fit_record", "fit_records", "model_error", "replay"]
 
 DT = 0.02  # s, simulation step of the fit
 FREE = ("delay", "shaping_tau", "fast_tau", "fast_gain", "slow_tau", "slow_gain", "ff_gain", "accel_max",
@@ -79,10 +79,21 @@ def steps_of(rec: IdRecord, speed: float) -> set[int]:
 
 def fit_record(rec: IdRecord, *, start: ResponseParams | None = None) -> FitResult:
     """The best-fitting parameters of the model for ``rec``."""
-    if len(rec.meas) < 100 or len(rec.sp) < 50 or not (rec.sp[:, 7] >= 0).any():
-        raise ValueError("record too short to fit (needs the script's setpoints and telemetry)")
-    idx, _ = replay(rec, ResponseParams())
-    meas = rec.meas[idx, 4:7]
+    return fit_records([rec], start=start)
+
+
+def fit_records(recs: list[IdRecord], *, start: ResponseParams | None = None) -> FitResult:
+    """One set of parameters fitted to several records at once (the figures are over all).
+
+    Why jointly: vehicles of one airframe and firmware share a response, and each record
+    carries its own estimator noise; one fit over all of them averages the noise out instead
+    of fitting it (on PX4 SIH one vehicle's stop tail was 20 % slower than three averaged)."""
+    for rec in recs:
+        if len(rec.meas) < 100 or len(rec.sp) < 50 or not (rec.sp[:, 7] >= 0).any():
+            raise ValueError("record too short to fit (needs the script's setpoints and telemetry)")
+    if not recs:
+        raise ValueError("no record to fit")
+    measured = [rec.meas[replay(rec, ResponseParams())[0], 4:7] for rec in recs]
     lo = np.array([PARAM_BOUNDS[k][0] for k in FREE])
     hi = np.array([PARAM_BOUNDS[k][1] for k in FREE])
 
@@ -90,9 +101,12 @@ def fit_record(rec: IdRecord, *, start: ResponseParams | None = None) -> FitResu
         return ResponseParams(**dict(zip(FREE, (float(v) for v in x))))
 
     def residual(x: np.ndarray) -> np.ndarray:
-        _, v_model = replay(rec, params_of(x))
-        err = meas - v_model
-        return np.concatenate([err[:, 0], err[:, 1], 0.5 * err[:, 2]])
+        p = params_of(x)
+        parts = []
+        for rec, meas in zip(recs, measured):
+            err = meas - replay(rec, p)[1]
+            parts += [err[:, 0], err[:, 1], 0.5 * err[:, 2]]
+        return np.concatenate(parts)
 
     guesses = [start or ResponseParams(),
                ResponseParams(delay=0.1, fast_tau=0.5, fast_gain=0.85, slow_tau=5.0, slow_gain=0.1, ff_gain=0.5,
@@ -105,10 +119,22 @@ def fit_record(rec: IdRecord, *, start: ResponseParams | None = None) -> FitResu
         if best is None or sol.cost < best.cost:
             best = sol
     p = params_of(best.x)
-    rms_h, rms_v = model_error(rec, p)
-    two = steps_of(rec, 2.0)
-    rms2 = model_error(rec, p, segments=two)[0] if two else None
-    return FitResult(p, rms_h, rms2, rms_v, int(len(idx)))
+    return FitResult(p, *_errors(recs, p), int(sum(len(m) for m in measured)))
+
+
+def _errors(recs: list[IdRecord], p: ResponseParams) -> tuple[float, float | None, float]:
+    """RMS (horizontal, over the 2 m/s steps, vertical) of ``p`` over all of ``recs``."""
+    h, two, v = [], [], []
+    for rec in recs:
+        idx, v_model = replay(rec, p)
+        err = rec.meas[idx, 4:7] - v_model
+        h.append(np.sum(err[:, :2] ** 2, axis=1))
+        v.append(err[:, 2] ** 2)
+        if segs := steps_of(rec, 2.0):
+            keep = np.isin(_segment_of_samples(rec, rec.meas[idx, 0]), list(segs))
+            two.append(np.sum(err[keep, :2] ** 2, axis=1))
+    rms2 = float(np.sqrt(np.mean(np.concatenate(two)))) if two and sum(map(len, two)) else None
+    return float(np.sqrt(np.mean(np.concatenate(h)))), rms2, float(np.sqrt(np.mean(np.concatenate(v))))
 
 
 def with_params(p: ResponseParams, **changes: float) -> ResponseParams:

@@ -59,6 +59,10 @@ class IdentifyOptions:
     kp_alt: float = 1.0
     climb_speed: float = 1.5
     land: bool = False
+    # Mission s between one vehicle's script start and the next's. Why: PX4 SIH instances are
+    # clones (same sensor-noise sequence from boot); flown in step they make the same estimator
+    # errors at the same moments, so averaging them measures nothing but one vehicle's noise.
+    stagger_s: float = 0.0
 
 
 class _Vehicle:
@@ -187,6 +191,12 @@ async def _run_one(v: _Vehicle, script: Script, clock: ScaledClock, table: Telem
         await asyncio.sleep(0.02)
     v.anchor = table.local[i].copy()
     v.streaming = True
+    wait_until = clock.now() + i * opt.stagger_s
+    while clock.now() < wait_until:  # hover where it is until its turn
+        v.v_sp = _hold(table.local[i], v.anchor, target_z, opt)
+        if (problem := _silent(table, i, clock, opt)) is not None:
+            raise ExcitationFailed(f"{s.label}: {problem} while waiting for its turn")
+        await asyncio.sleep(0.02)
     progress(f"{s.label}: at {opt.altitude:g} m, script of {script.duration:.0f} s")
     t0 = clock.now()
     v_prev = np.zeros(3)

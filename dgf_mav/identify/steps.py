@@ -20,7 +20,7 @@ import numpy as np
 from dgf_mav.identify.record import IdRecord
 from dgf_mav.identify.script import AXES
 
-__all__ = ["StepFigures", "step_figures", "summarise"]
+__all__ = ["STOP_SPEED", "StepFigures", "mean_step_figures", "step_figures", "summarise"]
 
 STOP_SPEED = 0.2  # m/s
 
@@ -99,3 +99,55 @@ def summarise(figs: list[StepFigures]) -> dict[str, float | None]:
         "stop_s": mean([f.stop for f in figs]),
         "steps": len(figs),
     }
+
+
+def mean_step_figures(recs: list[IdRecord], speed: float = 2.0, source: str = "estimate",
+                      dt: float = 0.05) -> dict[str, float | None]:
+    """The figures of the mean step: every bare step of ``speed`` m/s of every record, turned
+    onto its own axis (along, across), averaged on one time grid, and measured once.
+
+    Why not the mean of each step's figures: a stop time is where a slow tail crosses
+    0.2 m/s, and one vehicle's estimator noise moves that crossing by seconds (on PX4 SIH one
+    vehicle's stop read 5.8 s to never in one run); averaged first, the noise mostly cancels
+    and the figure is the autopilot's. Needs records whose noise is independent (real vehicles,
+    or SITL clones flown with ``identify --stagger``)."""
+    seg_all = [rec.sp[:, 7].astype(int) for rec in recs]
+    traces, step_s = [], None
+    for rec, seg in zip(recs, seg_all):
+        tm, vm = rec.velocity(source)
+        for k, label in enumerate(rec.labels):
+            parts = label.split()
+            if len(parts) != 3 or parts[2] != "step" or parts[0] not in ("north", "east") or parts[1] == "stop":
+                continue
+            rows, stop_rows = np.nonzero(seg == k)[0], np.nonzero(seg == k + 1)[0]
+            if len(rows) == 0 or len(stop_rows) == 0 or len(tm) < 5:
+                continue
+            target = float(rec.sp[rows[0], 1 + AXES[parts[0]]])
+            if abs(abs(target) - speed) > 1e-6:
+                continue
+            t0, t_stop, t_end = rec.sp[rows[0], 0], rec.sp[stop_rows[0], 0], rec.sp[stop_rows[-1], 0]
+            if step_s is None:
+                step_s, length = t_stop - t0, t_end - t0
+                grid = np.arange(0.0, length, dt)
+            ax = AXES[parts[0]]
+            along = np.interp(t0 + grid, tm, vm[:, ax]) * np.sign(target)
+            across = np.interp(t0 + grid, tm, vm[:, 1 - ax])
+            traces.append(np.column_stack([along, across]))
+    if not traces:
+        return {"t63_s": None, "t90_s": None, "reached_ms": None, "stop_s": None, "steps": 0}
+    mean = np.mean(traces, axis=0)
+    during = grid < step_s
+    along = mean[:, 0]
+
+    def first(mask: np.ndarray) -> float | None:
+        hit = np.nonzero(mask)[0]
+        return round(float(grid[hit[0]]), 3) if len(hit) else None
+
+    fast = np.nonzero(~during & (np.hypot(mean[:, 0], mean[:, 1]) >= STOP_SPEED))[0]
+    if len(fast) and fast[-1] == len(grid) - 1:
+        stop = None
+    else:
+        stop = round(float(grid[fast[-1]] + dt - step_s), 3) if len(fast) else 0.0
+    return {"t63_s": first(during & (along >= 0.63 * speed)), "t90_s": first(during & (along >= 0.9 * speed)),
+            "reached_ms": round(float(along[during & (grid >= step_s * 2 / 3)].mean()), 3), "stop_s": stop,
+            "steps": len(traces)}

@@ -119,3 +119,30 @@ async def test_ctrl_c_holds_the_vehicle_and_keeps_the_partial_record(tmp_path: P
     # The estimate is off the truth by the error model's velocity bias, not identical to it.
     off = np.interp(t_true, t_est, v_est[:, 0]) - v_true[:, 0]
     assert 0.01 < float(np.sqrt(np.mean(off ** 2))) < 1.0
+
+
+@pytest.mark.cpu_bound
+def test_several_vehicles_records_also_give_one_joint_profile(tmp_path: Path) -> None:
+    """Two records of one airframe, each with its own estimator noise: besides a profile per
+    vehicle, identify fits one over both, whose step figures are those of the mean step."""
+    import dataclasses
+
+    from dgf_mav.identify.script import short_script
+    from tests.identify.drive import drive
+
+    rng = np.random.default_rng(7)
+    script = short_script(2.0, step_s=8.0, stop_s=6.0)  # short: three fits run on two cores
+    for sysid in (1, 2):
+        rec = drive(script, load_response("px4_sih"))
+        meas = rec.meas.copy()
+        meas[:, 4:6] += np.cumsum(rng.normal(0.0, 0.01, (len(meas), 2)), axis=0) * 0.2  # a slow wander
+        dataclasses.replace(rec, sysid=sysid, meas=meas).save(tmp_path / "rec", f"record-{sysid}")
+    proc = dgf_mav("identify", "--from-record", str(tmp_path / "rec"), "--out", str(tmp_path / "out"), timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "one fit over 2 vehicles' records" in proc.stdout, proc.stdout
+    joint = load_profile(tmp_path / "out" / "profile-px4_sih-joint.yaml")
+    truth = load_profile("px4_sih").params
+    assert abs(joint.params.gain - truth.gain) <= 0.08, joint.params
+    assert joint.steps["steps"] == 4 and joint.steps["stop_s"] is not None, joint.steps
+    assert {p.name for p in (tmp_path / "out").glob("profile-*.yaml")} == {
+        "profile-1.yaml", "profile-2.yaml", "profile-px4_sih-joint.yaml"}

@@ -7,6 +7,9 @@ profile was identified (stored in the profile), within the acceptance tolerances
 """
 from __future__ import annotations
 
+from importlib import resources
+from pathlib import Path
+
 import pytest
 
 from dgf_mav.identify.fit import model_error
@@ -28,13 +31,14 @@ def _close(mock: float | None, real: float | None, rel: float) -> bool:
 @pytest.mark.parametrize("name", sorted(SHIPPED))
 def test_mock_physics_is_the_profiles_model(name: str) -> None:
     rec = drive(short_script(), load_response(name))
-    rms_h, rms_v = model_error(rec, load_profile(name).params)
+    mock_file = Path(str(resources.files("mock_autopilot.profiles").joinpath(SHIPPED[name])))
+    rms_h, rms_v = model_error(rec, load_profile(mock_file).params)  # the mock's own file: see its PX4 note
     assert rms_h <= 0.03 and rms_v <= 0.03, (rms_h, rms_v)
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
 def test_mock_steps_match_what_the_real_autopilot_did(name: str) -> None:
-    real = load_profile(name).steps
+    real = load_profile(Path(str(resources.files("mock_autopilot.profiles").joinpath(SHIPPED[name])))).steps
     mock = summarise(step_figures(drive(short_script(), load_response(name)), 2.0))
     assert _close(mock["t63_s"], real["t63_s"], 0.2), (mock, real)
     assert _close(mock["stop_s"], real["stop_s"], 0.2), (mock, real)

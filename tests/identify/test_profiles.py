@@ -2,8 +2,10 @@
 from __future__ import annotations
 
 from importlib import resources
+from pathlib import Path
 
 import pytest
+import yaml
 
 from dgf_mav.errors import InputError
 from dgf_mav.identify.profile import SHIPPED, dialect_profile, load_profile
@@ -13,19 +15,33 @@ from mock_autopilot.response import default_response, load_response
 pytestmark = pytest.mark.cpu_bound  # profiles and models only: no socket, no clock
 
 
-def test_the_mock_ships_the_products_profiles_byte_for_byte() -> None:
+def test_the_mock_ships_the_products_profiles_byte_for_byte_but_px4s_by_design() -> None:
+    """One ArduCopter model for both. PX4's differ on purpose: the mock's is the joint fit that
+    imitates PX4 best, the predictor's the one that flew real PX4 best (each file says why)."""
     assert SHIPPED == MOCK_SHIPPED
     for name, filename in SHIPPED.items():
         product = resources.files("dgf_mav.profiles").joinpath(filename).read_text()
         mock = resources.files("mock_autopilot.profiles").joinpath(filename).read_text()
-        assert product == mock, f"{filename}: mock_autopilot/profiles differs from dgf_mav/profiles"
+        if name == "px4_sih":
+            assert product != mock and "Deliberately not the mock's profile" in yaml.safe_load(product)["source"]["note"]
+        else:
+            assert product == mock, f"{filename}: mock_autopilot/profiles differs from dgf_mav/profiles"
 
 
+@pytest.mark.parametrize("package", ["dgf_mav.profiles", "mock_autopilot.profiles"])
 @pytest.mark.parametrize("name", sorted(SHIPPED))
-def test_both_readers_agree_on_every_parameter(name: str) -> None:
-    product = load_profile(name).params.as_dict()
-    mock = load_response(name)
+def test_both_readers_agree_on_every_parameter(name: str, package: str) -> None:
+    """The product and the mock read any profile file alike. (Their shipped PX4 files differ on
+    purpose: the mock's imitates PX4 best, the predictor's flies it best; see the files.)"""
+    path = Path(str(resources.files(package).joinpath(SHIPPED[name])))
+    product = load_profile(path).params.as_dict()
+    mock = load_response(str(path))
     assert {k: round(getattr(mock, k), 4) for k in product} == product
+
+
+def test_the_shipped_ardupilot_profile_is_one_model_for_mock_and_predictor() -> None:
+    product = load_profile("ardupilot_copter").params.as_dict()
+    assert {k: round(getattr(load_response("ardupilot_copter"), k), 4) for k in product} == product
 
 
 def test_each_dialect_and_firmware_defaults_to_its_own_profile() -> None:

@@ -139,15 +139,28 @@ def mean_step_figures(recs: list[IdRecord], speed: float = 2.0, source: str = "e
     during = grid < step_s
     along = mean[:, 0]
 
-    def first(mask: np.ndarray) -> float | None:
-        hit = np.nonzero(mask)[0]
-        return round(float(grid[hit[0]]), 3) if len(hit) else None
+    def rise(level: float) -> float | None:
+        """When the mean trace first reaches ``level``, interpolated between grid points (the
+        0.05 s grid alone is 5 % of a one-second rise)."""
+        hit = np.nonzero(during & (along >= level))[0]
+        if not len(hit):
+            return None
+        k = int(hit[0])
+        if k == 0:
+            return 0.0
+        frac = (level - along[k - 1]) / max(along[k] - along[k - 1], 1e-9)
+        return round(float(grid[k - 1] + frac * dt), 3)
 
-    fast = np.nonzero(~during & (np.hypot(mean[:, 0], mean[:, 1]) >= STOP_SPEED))[0]
+    horizontal = np.hypot(mean[:, 0], mean[:, 1])
+    fast = np.nonzero(~during & (horizontal >= STOP_SPEED))[0]
     if len(fast) and fast[-1] == len(grid) - 1:
         stop = None
+    elif len(fast):
+        k = int(fast[-1])  # the last sample at or above: it crosses below before the next
+        frac = (horizontal[k] - STOP_SPEED) / max(horizontal[k] - horizontal[k + 1], 1e-9)
+        stop = round(float(grid[k] + frac * dt - step_s), 3)
     else:
-        stop = round(float(grid[fast[-1]] + dt - step_s), 3) if len(fast) else 0.0
-    return {"t63_s": first(during & (along >= 0.63 * speed)), "t90_s": first(during & (along >= 0.9 * speed)),
+        stop = 0.0
+    return {"t63_s": rise(0.63 * speed), "t90_s": rise(0.9 * speed),
             "reached_ms": round(float(along[during & (grid >= step_s * 2 / 3)].mean()), 3), "stop_s": stop,
             "steps": len(traces)}

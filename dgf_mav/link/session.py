@@ -42,7 +42,7 @@ from dgf_mav.link.frames import (
     MissionFrame,
 )
 from dgf_mav.link.telemetry import TelemetryTable
-from dgf_mav.link.timing import OffsetEstimator, RttEstimator
+from dgf_mav.link.timing import ClockRate, OffsetEstimator, RttEstimator
 from dgf_mav.link.truth import TRUTH_MESSAGES, TruthTable
 from dgf_mav.link.tlog import TlogWriter
 from dgf_mav.link.transport import Channel, Transport
@@ -98,6 +98,7 @@ class VehicleSession(OriginTracking):
         self.commands = CommandSender(self.send, self.codec.mav, own_sysid=sysid, own_compid=compid,
                                       policy=retry, on_rtt=self._on_command_rtt, label=self.label)
         self.offsets = OffsetEstimator()
+        self.clock_rate = ClockRate()
         self.rtt = RttEstimator()
         # discovery
         self.target: tuple[int, int] | None = None  # (sysid, compid) of the autopilot
@@ -265,7 +266,13 @@ class VehicleSession(OriginTracking):
             self.on_event("vehicle_reboot", {"uav": self.index})
         elif verdict == "resync":
             self.on_event("vehicle_clock_resync", {"uav": self.index})
+        if verdict in ("reboot", "resync"):
+            self.clock_rate.reset()
         self.offsets.add(vt, now)
+        change = self.clock_rate.add(vt, now)
+        if change is not None:
+            self.on_event("vehicle_clock_slow" if change == "slow" else "vehicle_clock_ok",
+                          {"uav": self.index, "rate": round(self.clock_rate.rate, 3)})
         i = self.index
         t = self.table
         t.local[i] = pos

@@ -85,3 +85,47 @@ class RttEstimator:
 def sample_time(vehicle_t: float, offsets: OffsetEstimator, rtt: RttEstimator) -> float:
     """When, on our clock, a sample stamped ``vehicle_t`` by the vehicle was taken."""
     return vehicle_t + offsets.offset - rtt.one_way
+
+
+class ClockRate:
+    """Vehicle seconds per mission second, measured over windows; says when a vehicle's clock
+    falls behind ours and when it is back.
+
+    Why: a SITL that cannot keep up with ``--speedup`` (too many instances for the cores) runs
+    its whole world slower than the mission clock that ``fly --time-scale`` assumes. Nothing
+    fails outright: the offsets absorb it, telemetry looks merely old, the vehicles respond
+    "slowly", and the controller, timing everything in mission seconds, falls behind its own
+    schedule (a mixed swarm at 2x collided in CI that way). Two windows in a row below
+    ``slow`` report it; a window back above ``ok`` clears it."""
+
+    def __init__(self, window_s: float = 5.0, *, slow: float = 0.85, ok: float = 0.95) -> None:
+        self.window_s = window_s
+        self.slow, self.ok = slow, ok
+        self.rate = math.nan
+        self.lagging = False
+        self._anchor: tuple[float, float] | None = None
+        self._slow_windows = 0
+
+    def add(self, vehicle_t: float, arrival_t: float) -> str | None:
+        """``"slow"`` or ``"ok"`` when the verdict changes, else None."""
+        if self._anchor is None:
+            self._anchor = (vehicle_t, arrival_t)
+            return None
+        v0, a0 = self._anchor
+        if arrival_t - a0 < self.window_s:
+            return None
+        self.rate = (vehicle_t - v0) / (arrival_t - a0)
+        self._anchor = (vehicle_t, arrival_t)
+        self._slow_windows = self._slow_windows + 1 if self.rate < self.slow else 0
+        if not self.lagging and self._slow_windows >= 2:
+            self.lagging = True
+            return "slow"
+        if self.lagging and self.rate >= self.ok:
+            self.lagging = False
+            return "ok"
+        return None
+
+    def reset(self) -> None:
+        """The vehicle's clock restarted or jumped: measure afresh."""
+        self._anchor = None
+        self._slow_windows = 0

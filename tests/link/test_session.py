@@ -138,3 +138,24 @@ async def test_tlog_is_read_by_mavlogdump(tmp_path) -> None:
     assert "SET_POSITION_TARGET_LOCAL_NED" in kinds and "HEARTBEAT" in kinds
     setpoint = next(line for line in lines if line.startswith("SET_POSITION_TARGET_LOCAL_NED"))
     assert "type_mask : 3079" in setpoint and "vx : 1.0" in setpoint
+
+
+async def test_a_vehicle_whose_clock_falls_behind_the_mission_is_an_event() -> None:
+    """A SITL that cannot keep up with --speedup: its time_boot_ms advances at half the mission
+    clock (here 20x wall, so 10 mission s pass in half a second)."""
+    vehicle = FakeVehicle()
+    mock = MockTransport(vehicle)
+    events: list[tuple[str, dict]] = []
+    clock = ScaledClock(20.0)
+    session = VehicleSession(0, EP, transport=mock, table=TelemetryTable(1), clock=clock,
+                             frame=MissionFrame(Geodetic(47.0, 8.0, 400.0)), retry=FAST,
+                             on_event=lambda kind, data: events.append((kind, data)))
+    await session.open()
+    mock.deliver(EP, vehicle.heartbeat())
+    t0 = clock.now()
+    while clock.now() - t0 < 14.0:
+        mock.deliver(EP, vehicle.local_position(int(1000 * (100.0 + 0.5 * (clock.now() - t0))), 0.0, 0.0, -10.0))
+        await asyncio.sleep(0.005)
+    slow = [data for kind, data in events if kind == "vehicle_clock_slow"]
+    assert len(slow) == 1 and 0.4 <= slow[0]["rate"] <= 0.6, events
+    assert session.table.samples[0] > 100  # its telemetry is still used: the event warns, it does not reject

@@ -33,3 +33,26 @@ def test_window_forgets_old_minimum() -> None:
     for k in range(1, 60):
         est.add(k * 0.1, 10.5 + k * 0.1)  # clock stepped by 0.5 s
     assert abs(est.offset - 10.5) < 1e-9
+
+
+def test_a_vehicle_clock_that_runs_slow_is_reported_once_and_its_recovery_too() -> None:
+    from dgf_mav.link.timing import ClockRate
+
+    rate = ClockRate(window_s=5.0)
+    verdicts = []
+    vt = 0.0
+    for k in range(1, 401):  # 40 mission s at 10 Hz; the vehicle's clock runs at 0.6 for the first 20
+        vt += 0.1 * (0.6 if k <= 200 else 1.0)
+        verdicts.append(rate.add(vt, k * 0.1))
+    assert [v for v in verdicts if v] == ["slow", "ok"], [v for v in verdicts if v]
+    assert verdicts.index("slow") < 120  # two windows of 5 s, not the whole run
+    assert abs(rate.rate - 1.0) < 1e-6
+
+
+def test_jitter_on_a_clock_that_keeps_up_is_never_called_slow() -> None:
+    from dgf_mav.link.timing import ClockRate
+
+    rng = np.random.default_rng(2)
+    rate = ClockRate()
+    for k in range(1, 3001):  # 300 s at 10 Hz, arrivals jittered by up to 80 ms
+        assert rate.add(k * 0.1, k * 0.1 + rng.exponential(0.02)) is None

@@ -262,17 +262,12 @@ class VehicleSession(OriginTracking):
         if verdict == "jump":
             self._reject("time_jump")
             return
-        if verdict == "reboot":
-            self.on_event("vehicle_reboot", {"uav": self.index})
-        elif verdict == "resync":
-            self.on_event("vehicle_clock_resync", {"uav": self.index})
         if verdict in ("reboot", "resync"):
+            self.on_event("vehicle_reboot" if verdict == "reboot" else "vehicle_clock_resync", {"uav": self.index})
             self.clock_rate.reset()
         self.offsets.add(vt, now)
-        change = self.clock_rate.add(vt, now)
-        if change is not None:
-            self.on_event("vehicle_clock_slow" if change == "slow" else "vehicle_clock_ok",
-                          {"uav": self.index, "rate": round(self.clock_rate.rate, 3)})
+        if (change := self.clock_rate.add(vt, now)) is not None:  # "slow" or "ok"
+            self.on_event(f"vehicle_clock_{change}", {"uav": self.index, "rate": round(self.clock_rate.rate, 3)})
         i = self.index
         t = self.table
         t.local[i] = pos

@@ -40,25 +40,29 @@ def _first_after(t: np.ndarray, mask: np.ndarray, t0: float) -> float | None:
     return float(t[hit[0]] - t0) if len(hit) else None
 
 
-def step_figures(rec: IdRecord, speed: float | None = None, source: str = "estimate") -> list[StepFigures]:
-    """Figures for every bare horizontal step (optionally only those of ``abs(speed)``)."""
-    out: list[StepFigures] = []
+def _bare_steps(rec: IdRecord, speed: float | None):
+    """(label, axis, target speed, start, stop start, stop end) of each bare horizontal step
+    that has its stop segment after it (only those of ``abs(speed)`` if given)."""
     seg = rec.sp[:, 7].astype(int)
-    tm, vm = rec.velocity(source)
     for k, label in enumerate(rec.labels):
         parts = label.split()
         if len(parts) != 3 or parts[2] != "step" or parts[0] not in ("north", "east") or parts[1] == "stop":
             continue
-        rows = np.nonzero(seg == k)[0]
-        stop_rows = np.nonzero(seg == k + 1)[0]
+        rows, stop_rows = np.nonzero(seg == k)[0], np.nonzero(seg == k + 1)[0]
         if len(rows) == 0 or len(stop_rows) == 0:
             continue
         ax = AXES[parts[0]]
         target = float(rec.sp[rows[0], 1 + ax])
         if speed is not None and abs(abs(target) - speed) > 1e-6:
             continue
-        t0, t_stop = rec.sp[rows[0], 0], rec.sp[stop_rows[0], 0]
-        t_end = rec.sp[stop_rows[-1], 0]
+        yield label, ax, target, rec.sp[rows[0], 0], rec.sp[stop_rows[0], 0], rec.sp[stop_rows[-1], 0]
+
+
+def step_figures(rec: IdRecord, speed: float | None = None, source: str = "estimate") -> list[StepFigures]:
+    """Figures for every bare horizontal step (optionally only those of ``abs(speed)``)."""
+    out: list[StepFigures] = []
+    tm, vm = rec.velocity(source)
+    for label, ax, target, t0, t_stop, t_end in _bare_steps(rec, speed):
         sign = np.sign(target)
         during = (tm >= t0) & (tm < t_stop)
         along = vm[:, ax] * sign
@@ -111,25 +115,15 @@ def mean_step_figures(recs: list[IdRecord], speed: float = 2.0, source: str = "e
     vehicle's stop read 5.8 s to never in one run); averaged first, the noise mostly cancels
     and the figure is the autopilot's. Needs records whose noise is independent (real vehicles,
     or SITL clones flown with ``identify --stagger``)."""
-    seg_all = [rec.sp[:, 7].astype(int) for rec in recs]
     traces, step_s = [], None
-    for rec, seg in zip(recs, seg_all):
+    for rec in recs:
         tm, vm = rec.velocity(source)
-        for k, label in enumerate(rec.labels):
-            parts = label.split()
-            if len(parts) != 3 or parts[2] != "step" or parts[0] not in ("north", "east") or parts[1] == "stop":
-                continue
-            rows, stop_rows = np.nonzero(seg == k)[0], np.nonzero(seg == k + 1)[0]
-            if len(rows) == 0 or len(stop_rows) == 0 or len(tm) < 5:
-                continue
-            target = float(rec.sp[rows[0], 1 + AXES[parts[0]]])
-            if abs(abs(target) - speed) > 1e-6:
-                continue
-            t0, t_stop, t_end = rec.sp[rows[0], 0], rec.sp[stop_rows[0], 0], rec.sp[stop_rows[-1], 0]
+        if len(tm) < 5:
+            continue
+        for _label, ax, target, t0, t_stop, t_end in _bare_steps(rec, speed):
             if step_s is None:
                 step_s, length = t_stop - t0, t_end - t0
                 grid = np.arange(0.0, length, dt)
-            ax = AXES[parts[0]]
             along = np.interp(t0 + grid, tm, vm[:, ax]) * np.sign(target)
             across = np.interp(t0 + grid, tm, vm[:, 1 - ax])
             traces.append(np.column_stack([along, across]))

@@ -7,7 +7,10 @@ from its response profile (:mod:`mock_autopilot.response`): the velocity target 
 loop after a dead time, passes an optional shaping lag, and feeds a fast first-order mode
 (rate-limited to the acceleration limit, plus the acceleration feed-forward times its gain)
 and a slow mode in parallel; velocity is their sum. PX4's 15 % shortfall and its slow tail
-after a stop are that slow mode. The vertical axis is a first-order lag. Vectorised over all
+after a stop are that slow mode. A profile with ``loop_p`` > 0 is instead flown as the
+autopilot's velocity PID on a point mass with linear drag (PX4 on SIH, whose drag the
+feed-forward alone never overcomes while the setpoint tracks the velocity: in closed loop that
+is what real PX4 did and the two modes did not). The vertical axis is a first-order lag. Vectorised over all
 vehicles, 200 vehicles at 200 Hz stay well under a millisecond per step.
 
 Frame: each vehicle's own local NED about its spawn point, ground at z = 0 (z down).
@@ -115,6 +118,14 @@ class SwarmPhysics:
         self.accel_max = np.full(n, limits.acc_hor_max)  # identified; the parameter may only lower it
         self.z_tau = np.ones(n)
         self.z_gain = np.ones(n)
+        self.loop = np.zeros(n, dtype=bool)  # loop-model vehicles
+        self.loop_p = np.zeros(n)
+        self.loop_i = np.zeros(n)
+        self.loop_d = np.zeros(n)
+        self.drag = np.zeros(n)
+        self.thrust_tau = np.zeros(n)
+        self.integ = np.zeros((n, 2))  # the loop's integrator
+        self.thrust = np.zeros((n, 2))  # the loop's achieved thrust acceleration
         self.shaped = np.zeros((n, 2))  # the shaped horizontal target
         self.fast = np.zeros((n, 2))  # fast-mode velocity; self.vel[:, :2] = fast + slow
         self.slow = np.zeros((n, 2))
@@ -135,11 +146,14 @@ class SwarmPhysics:
         self.accel_max[i] = r.accel_max
         self.z_tau[i] = r.z_tau
         self.z_gain[i] = r.z_gain
+        self.loop[i] = r.loop_p > 0.0
+        self.loop_p[i], self.loop_i[i], self.loop_d[i] = r.loop_p, r.loop_i, r.loop_d
+        self.drag[i], self.thrust_tau[i] = r.drag, r.thrust_tau
 
     def reset(self, i: int) -> None:
         """Put vehicle ``i`` back on the ground at its origin, disarmed (reboot)."""
         for arr in (self.pos, self.vel, self.acc, self.pos_sp, self.vel_sp, self.acc_sp, self.shaped, self.fast,
-                    self.slow):
+                    self.slow, self.integ, self.thrust):
             arr[i] = 0.0
         self._line_v[:, i] = 0.0
         self._line_a[:, i] = 0.0
@@ -185,9 +199,17 @@ class SwarmPhysics:
             + self.ff_gain[:, None] * ff_del[:, :2]
         a_fast = _limit_norm(a_fast, np.minimum(self.accel_max, self.acc_hor_max))
         d_slow = (self.slow_gain[:, None] * self.shaped - self.slow) * (1.0 - np.exp(-dt / self.slow_tau))[:, None]
+        # The loop model: PID on the delayed target, thrust lag, drag on the velocity flown.
+        err = v_del[:, :2] - vel[:, :2]
+        cmd = self.loop_p[:, None] * err + self.integ + self.ff_gain[:, None] * ff_del[:, :2] \
+            - self.loop_d[:, None] * self.thrust
+        cmd = _limit_norm(cmd, np.minimum(self.accel_max, self.acc_hor_max))
+        k_th = np.where(self.thrust_tau > 1e-6, 1.0 - np.exp(-dt / np.maximum(self.thrust_tau, 1e-6)), 1.0)
+        thrust = self.thrust + (cmd - self.thrust) * k_th[:, None]
+        a_loop = thrust - self.drag[:, None] * vel[:, :2]
         a = (v_target - vel) / PLAIN_TAU + ff
         a[:, :2] = _limit_norm(a[:, :2], self.acc_hor_max)
-        a[ident_h, :2] = (a_fast + d_slow / dt)[ident_h]
+        a[ident_h, :2] = np.where(self.loop[:, None], a_loop, a_fast + d_slow / dt)[ident_h]
         a_z = (self.z_gain * v_del[:, 2] - vel[:, 2]) / self.z_tau + ff_del[:, 2]
         a[:, 2] = np.where(ident[:, 2], a_z, a[:, 2])
         a = np.where(accel_only, ff, a)
@@ -207,6 +229,10 @@ class SwarmPhysics:
         self.slow = np.where(follow[:, None], self.slow + d_slow, 0.0)
         self.fast = vel[:, :2] - self.slow
         self.shaped = np.where(follow[:, None], self.shaped, vel[:, :2])
+        # Outside it, the loop restarts as if flying steadily at the velocity flown.
+        steady = self.drag[:, None] * vel[:, :2]
+        self.integ = np.where(follow[:, None], self.integ + self.loop_i[:, None] * err * dt, steady)
+        self.thrust = np.where(follow[:, None], thrust, steady)
         pos += vel * dt
         # Ground contact at z = 0 (the spawn ground level).
         below = pos[:, 2] >= 0.0

@@ -4,7 +4,7 @@ The profile files are the product's (``dgf-mav identify`` writes them; copies sh
 ``mock_autopilot/profiles/`` because the mock must run without the product installed). Only
 their ``response`` block is read: the parameters of the model the physics steps (dead time,
 shaping lag, fast and slow first-order modes, feed-forward gain, acceleration limit, vertical
-lag). A firmware's default is the profile identified on the real autopilot it impersonates.
+lag; or, with ``loop_p`` > 0, the autopilot's own velocity PID on a draggy point mass). A firmware's default is the profile identified on the real autopilot it impersonates.
 """
 from __future__ import annotations
 
@@ -24,6 +24,7 @@ _RANGES = {
     "delay": (0.0, 0.5), "shaping_tau": (0.0, 2.0), "fast_tau": (0.02, 3.0), "fast_gain": (0.2, 1.5),
     "slow_tau": (0.5, 60.0), "slow_gain": (-0.5, 1.0), "ff_gain": (0.0, 2.0), "accel_max": (0.5, 20.0),
     "z_tau": (0.02, 5.0), "z_gain": (0.2, 1.5),
+    "loop_p": (0.0, 10.0), "loop_i": (0.0, 10.0), "loop_d": (0.0, 1.0), "drag": (0.0, 5.0), "thrust_tau": (0.0, 1.0),
 }
 
 
@@ -40,14 +41,27 @@ class Response:
     accel_max: float = 5.0
     z_tau: float = 0.2
     z_gain: float = 1.0
+    # The loop model (loop_p > 0): the autopilot's velocity PID on a point mass with linear drag.
+    loop_p: float = 0.0
+    loop_i: float = 0.0
+    loop_d: float = 0.0
+    drag: float = 0.0
+    thrust_tau: float = 0.0
 
 
 IDEAL = Response()  # the old first-order mock: tau 0.2 s, perfect tracking
 
 
+# The profile's ``model:`` names its structure; True = the loop model (needs loop_p > 0).
+MODELS = {"delay+shaping+fast+slow": False, "delay+pid+drag": True}
+
+
 def _parse(doc: object, where: str) -> Response:
     if not isinstance(doc, dict) or not isinstance(doc.get("response"), dict):
         raise ValueError(f"{where}: not a response profile (needs a `response:` mapping)")
+    model = doc.get("model", "delay+shaping+fast+slow")
+    if model not in MODELS:
+        raise ValueError(f"{where}: model {model!r} is not one of {', '.join(MODELS)}")
     values: dict[str, float] = {}
     for key, raw in doc["response"].items():
         if key not in _RANGES:
@@ -60,6 +74,8 @@ def _parse(doc: object, where: str) -> Response:
         if not (math.isfinite(value) and lo <= value <= hi):
             raise ValueError(f"{where}: response parameter {key} = {value} outside {lo}-{hi}")
         values[key] = value
+    if (values.get("loop_p", 0.0) > 0.0) != MODELS[model]:
+        raise ValueError(f"{where}: model {model!r} does not match its parameters (the loop model needs loop_p > 0)")
     return Response(name=str(doc.get("profile", Path(where).stem)), **values)
 
 

@@ -72,6 +72,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--stagger", type=non_negative_float, default=0.0, metavar="S",
                    help="vehicle seconds between one vehicle's script start and the next's (SITL clones "
                         "share one noise sequence: stagger them so a joint fit averages it out)")
+    p.add_argument("--model", choices=("modes", "loop"), default="modes",
+                   help="model structure to fit: modes (dead time, fast and slow modes; default) or loop "
+                        "(the autopilot's velocity PID on a draggy point mass: PX4)")
     p.add_argument("--from-record", type=Path, metavar="DIR",
                    help="refit the records in DIR (written by an earlier identify) instead of flying")
     add_common(p)
@@ -114,7 +117,7 @@ def run_identify(args: argparse.Namespace) -> int:
     failed = 0
     for rec in records:
         try:
-            result = fit_record(rec)
+            result = fit_record(rec, model=args.model)
         except ValueError as err:
             print(f"sysid {rec.sysid}: cannot fit: {err}")
             failed += 1
@@ -124,11 +127,11 @@ def run_identify(args: argparse.Namespace) -> int:
         for line in format_fit(rec, result):
             print(line)
         print(f"  profile: {path}")
-    failed += _joint_profiles(records, out, "identify" if not args.short else "short")
+    failed += _joint_profiles(records, out, "identify" if not args.short else "short", args.model)
     return 1 if failed else 0
 
 
-def _joint_profiles(records: list[IdRecord], out: Path, script: str) -> int:
+def _joint_profiles(records: list[IdRecord], out: Path, script: str, model: str = "modes") -> int:
     """One profile per autopilot fitted over all its vehicles' records (when it has several).
 
     Why: a swarm of one airframe wants one profile, and the joint fit averages out what each
@@ -143,7 +146,7 @@ def _joint_profiles(records: list[IdRecord], out: Path, script: str) -> int:
         if len(recs) < 2:
             continue
         try:
-            result = fit_records(recs)
+            result = fit_records(recs, model=model)
         except ValueError as err:
             print(f"{autopilot} (joint): cannot fit: {err}")
             failed += 1
@@ -210,9 +213,11 @@ def format_fit(rec: IdRecord, result: FitResult) -> list[str]:
              f"RMS {result.rms:.3f} m/s horizontal"
              + (f", {result.rms_steps2:.3f} m/s over the 2 m/s steps" if result.rms_steps2 is not None else "")
              + f", {result.rms_vertical:.3f} m/s vertical",
-             f"  delay {p.delay:.3f} s, shaping {p.shaping_tau:.3f} s, fast mode gain {p.fast_gain:.3f} "
-             f"tau {p.fast_tau:.3f} s, slow mode gain {p.slow_gain:.3f} tau {p.slow_tau:.2f} s, "
-             f"steady-state gain {p.gain:.3f}",
+             (f"  delay {p.delay:.3f} s, velocity loop P {p.loop_p:.3f} I {p.loop_i:.3f} D {p.loop_d:.3f}, "
+              f"drag {p.drag:.3f} 1/s, thrust lag {p.thrust_tau:.3f} s" if p.is_loop else
+              f"  delay {p.delay:.3f} s, shaping {p.shaping_tau:.3f} s, fast mode gain {p.fast_gain:.3f} "
+              f"tau {p.fast_tau:.3f} s, slow mode gain {p.slow_gain:.3f} tau {p.slow_tau:.2f} s, "
+              f"steady-state gain {p.gain:.3f}"),
              f"  feed-forward gain {p.ff_gain:.3f}, accel limit {p.accel_max:.2f} m/s^2, vertical tau "
              f"{p.z_tau:.3f} s gain {p.z_gain:.3f}"]
     if steps["steps"]:

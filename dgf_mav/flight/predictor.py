@@ -177,10 +177,9 @@ def bind_profiles(predictor: Predictor, dialects: list[str | None]) -> None:
 def braking_from_response(params: list[ResponseParams], max_accel: float) -> Braking:
     """The separation barrier's braking figures of real vehicles, from their identified responses.
 
-    Lag: the dead time and shaping, plus the fast mode's time constant stretched by how little
-    of a change that mode delivers (PX4 SIH's 65 % makes it brake late). Deceleration: half the
-    lower of the vehicle's and the mission's acceleration limits, as for the ideal vehicle."""
-    lag = [p.delay + p.shaping_tau + p.fast_tau / min(max(p.fast_gain, 0.2), 1.0) for p in params]
+    Lag: :attr:`ResponseParams.response_lag`. Deceleration: half the lower of the vehicle's
+    and the mission's acceleration limits, as for the ideal vehicle."""
+    lag = [p.response_lag for p in params]
     decel = [0.5 * min(p.accel_max, max_accel) for p in params]
     return Braking(lag=np.asarray(lag, dtype=float), decel=np.asarray(decel, dtype=float))
 

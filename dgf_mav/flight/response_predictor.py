@@ -18,6 +18,13 @@ telemetry can bias it only within those bounds and never make it diverge.
 :meth:`compensate` inverts the model for guidance: the velocity setpoint whose modelled
 acceleration is the one the core asked for, so a vehicle that delivers 65 % of a step at
 first is asked for more, and one that integrates the feed-forward (ArduCopter) for less.
+
+Vehicles whose profile is the *loop* model (PX4: its velocity PID on a draggy point mass, see
+:mod:`dgf_mav.identify.model`) are stepped by that model instead. Their hidden state is the
+autopilot's integrator, which is observed from the telemetry rather than replayed (the model is
+run from each sample to the next, and what it missed corrects the integrator); the inverse
+leads the setpoint by the drag the integrator has not paid, and they are predicted through
+their thrust lag as well as their dead time. No gain adaptation and no braking cut for them.
 """
 from __future__ import annotations
 
@@ -37,7 +44,10 @@ ADAPT_MAX_RESIDUAL = 3.0  # m/s: a sample this far from the model is telemetry t
 ADAPT_SETTLED = 0.3  # m/s²: only samples where the shadow's fast mode has settled speak for the gain
 
 _FIELDS = ("delay", "shaping_tau", "fast_tau", "fast_gain", "slow_tau", "slow_gain", "ff_gain", "accel_max",
-           "z_tau", "z_gain")
+           "z_tau", "z_gain", "loop_p", "loop_i", "loop_d", "drag", "thrust_tau")
+LOOP_OBSERVER_S = 2.0  # s over which a velocity the loop model missed corrects its integrator
+LOOP_MAX_INNOVATION = 1.0  # m/s missed between two samples: telemetry trouble, not acceleration
+LOOP_MAX_GAP_S = 0.3  # s: across a longer telemetry gap the integrator is not corrected
 
 
 class ResponsePredictor:
@@ -77,11 +87,16 @@ class ResponsePredictor:
         self._last_sample = np.full(n, -math.inf)
         self.end_xf = np.zeros((n, 2))
         self.end_xs = np.zeros((n, 2))
+        self.loop = np.full(n, self.default.is_loop)
+        self.integ = np.zeros((n, 2))  # loop model: the autopilot's velocity integrator, observed
+        self._prev_v = np.zeros((n, 2))  # the last sample's horizontal velocity
+        self.acc = np.zeros((n, 2))  # loop model: the thrust acceleration at the last sample
 
     def set_profile(self, i: int, params: ResponseParams, label: str) -> None:
         """Vehicle ``i`` follows ``params`` (its dialect's profile, or the mission's)."""
         for k in _FIELDS:
             self.p[k][i] = float(getattr(params, k))
+        self.loop[i] = params.is_loop
         self.labels[i] = label
         self.profiles[label] = params
 
@@ -132,6 +147,34 @@ class ResponsePredictor:
             self.xf, self.xs = self._model_step(self.xf, self.xs, u[:, :2], a[:, :2], dt, np.ones(self.n))
         self.sh_t = t
 
+    def _loop_step(self, acc: np.ndarray, integ: np.ndarray, v: np.ndarray, u: np.ndarray, a: np.ndarray,
+                   dt: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One step of the loop model: (achieved thrust acceleration, integrator, velocity)."""
+        p = self.p
+        dt_col = np.asarray(dt, dtype=float).reshape(-1, 1) if np.ndim(dt) else dt
+        e = u - v
+        cmd = p["loop_p"][:, None] * e + integ + p["ff_gain"][:, None] * a - p["loop_d"][:, None] * acc
+        norm = np.hypot(cmd[:, 0], cmd[:, 1])
+        cmd = cmd * np.minimum(1.0, p["accel_max"] / np.maximum(norm, 1e-9))[:, None]
+        tau = np.maximum(p["thrust_tau"], 1e-6)
+        k_th = np.where(p["thrust_tau"] > 1e-6, 1.0 - np.exp(-np.asarray(dt, dtype=float) / tau), 1.0)
+        acc = acc + (cmd - acc) * np.reshape(k_th, (-1, 1))
+        v = v + (acc - p["drag"][:, None] * v) * dt_col
+        return acc, integ + p["loop_i"][:, None] * e * dt_col, v
+
+    def _in_effect(self, t_sample: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Horizontal (setpoint, feed-forward) acting on each vehicle at its sample time."""
+        u, a = self._lookup(np.where(np.isfinite(t_sample), t_sample, 0.0) - self._lag(), v)
+        return u[:, :2], a[:, :2]
+
+    def _loop_start(self, v: np.ndarray, u: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """The loop's thrust acceleration taken as settled on the setpoint in effect: where the
+        observer has no previous sample to run the model from (first sample, after a gap)."""
+        p = self.p
+        cmd = (p["loop_p"][:, None] * (u - v) + self.integ + p["ff_gain"][:, None] * a) / (1.0 + p["loop_d"][:, None])
+        norm = np.hypot(cmd[:, 0], cmd[:, 1])
+        return cmd * np.minimum(1.0, p["accel_max"] / np.maximum(norm, 1e-9))[:, None]
+
     def _model_step(self, xf: np.ndarray, xs: np.ndarray, u: np.ndarray, a: np.ndarray, dt: float | np.ndarray,
                     gain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         p = self.p
@@ -153,7 +196,10 @@ class ResponsePredictor:
         self._learn(v, t_sample)
         moving = np.linalg.norm(v[:, :2], axis=1) > 0.3
         self.audit.observe(self, q, v, t_sample, moving)
-        h = t_target + self.p["delay"] - t_sample
+        # A loop vehicle's acceleration follows its command through the thrust lag as well: predict
+        # to when it has (mostly) happened. Without it the lattice chattered on the mock's PX4 at
+        # ±8 m/s² for 8 s after the start (the ideal sim settles in 2); with it, it flies like the sim.
+        h = t_target + self.p["delay"] + self.p["thrust_tau"] - t_sample
         h = np.clip(np.nan_to_num(h, nan=0.0, posinf=0.0, neginf=0.0), 0.0, self.max_horizon)
         q, v, xf, xs = self._integrate(q, v, t_sample, h)
         self.end_xf, self.end_xs = xf, xs
@@ -172,11 +218,21 @@ class ResponsePredictor:
         t0 = np.where(np.isfinite(t_sample), t_sample, 0.0)
         k_z = 1.0 - np.exp(-dt / self.p["z_tau"])
         lag = self._lag()
+        loop = self.loop[:, None]
+        if self.loop.any():  # loop rows: xf is the thrust acceleration, xs the integrator
+            xf = np.where(loop, self.acc, xf)
+            xs = np.where(loop, self.integ, xs)
         for k in range(m):
             u, a = self._lookup(t0 + (k + 0.5) * dt - lag, v)
             v_old = v.copy()
-            xf, xs = self._model_step(xf, xs, u[:, :2], a[:, :2], dt, self.gain)
-            v[:, :2] = xf + xs
+            if self.loop.any():
+                lf, ls, lv = self._loop_step(xf, xs, v[:, :2], u[:, :2], a[:, :2], dt)
+                xf, xs = self._model_step(xf, xs, u[:, :2], a[:, :2], dt, self.gain)
+                xf, xs = np.where(loop, lf, xf), np.where(loop, ls, xs)
+                v[:, :2] = np.where(loop, lv, xf + xs)
+            else:
+                xf, xs = self._model_step(xf, xs, u[:, :2], a[:, :2], dt, self.gain)
+                v[:, :2] = xf + xs
             v[:, 2] = v[:, 2] + (self.p["z_gain"] * u[:, 2] - v[:, 2]) * k_z
             q += 0.5 * (v_old + v) * dt[:, None]
             if marks is not None and k + 1 in marks:
@@ -186,6 +242,7 @@ class ResponsePredictor:
     def _learn(self, v: np.ndarray, t_sample: np.ndarray) -> None:
         """Online gain: measured vs shadow velocity on fresh samples, bounded and forgetting."""
         fresh = np.isfinite(t_sample) & (t_sample > self._last_sample)
+        self._observe_integrator(v, t_sample, fresh)
         if not self.adapt or not fresh.any():
             self._last_sample = np.where(fresh, t_sample, self._last_sample)
             return
@@ -200,12 +257,51 @@ class ResponsePredictor:
                                                              np.zeros((self.n, 3)))[0][:, :2]
         settling = np.linalg.norm(target - self.xf, axis=1) / self.p["fast_tau"]
         use = fresh & (speed2 > ADAPT_MIN_SPEED ** 2) & (resid < ADAPT_MAX_RESIDUAL) & (settling < ADAPT_SETTLED)
+        use &= ~self.loop  # a loop vehicle's shortfall is its drag and integrator, modelled as such
         forget = np.exp(-np.clip(dt, 0.0, 1.0) / ADAPT_TAU_S)
         self._num = np.where(fresh, self._num * forget, self._num) + np.where(use, np.sum(v[:, :2] * shadow, axis=1), 0)
         self._den = np.where(fresh, self._den * forget, self._den) + np.where(use, speed2, 0.0)
         # Prior of 10 samples at gain 1: a few samples cannot swing it.
         prior = 10.0 * ADAPT_MIN_SPEED ** 2
         self.gain = np.clip((self._num + prior) / (self._den + prior), GAIN_MIN, GAIN_MAX)
+
+    def _observe_integrator(self, v: np.ndarray, t_sample: np.ndarray, fresh: np.ndarray) -> None:
+        """Loop vehicles: track the autopilot's velocity integrator (plus whatever else the
+        model misses, slowly varying) from the telemetry. From the previous sample, the model
+        is run over the setpoints then in effect; the integrator charges as the model says, and
+        the velocity the model missed (measured minus modelled) corrects it, as a constant
+        acceleration would, over ``LOOP_OBSERVER_S``.
+
+        Why measured and not replayed open-loop: it is the state that says how much of the
+        drag is already paid for. Real PX4 N=8 with the integrator charged by the model alone
+        cruised at 1.1 m/s for 10 s with 0.3 m/s² asked (72 s flight): in flight its integrator
+        held less than the model's, and the vehicle delivered nothing. Bounded (innovation,
+        gaps and result) so bad telemetry cannot wind it up."""
+        prev_t, prev_v = self._last_sample, self._prev_v
+        self._prev_v = np.where(fresh[:, None], v[:, :2], prev_v)
+        if not self.loop.any() or self._count == 0:
+            return
+        span = np.where(fresh & np.isfinite(prev_t), t_sample - prev_t, 0.0)
+        usable = self.loop & (span > 0.0) & (span <= LOOP_MAX_GAP_S)
+        if not usable.any():
+            return
+        m = max(1, int(math.ceil(float(span.max()) / self.step)))
+        dt = span / m
+        t0 = np.where(usable, prev_t, 0.0)
+        vm, integ = prev_v.copy(), self.integ.copy()
+        lag = self._lag()
+        acc = self.acc.copy()
+        for k in range(m):
+            u, a = self._lookup(t0 + (k + 0.5) * dt - lag, np.zeros((self.n, 3)))
+            acc, integ, vm = self._loop_step(acc, integ, vm, u[:, :2], a[:, :2], dt)
+        missed = v[:, :2] - vm
+        norm = np.hypot(missed[:, 0], missed[:, 1])
+        missed = np.where((norm < LOOP_MAX_INNOVATION)[:, None], missed, 0.0)
+        integ = integ + (1.0 + self.p["loop_d"][:, None]) * missed / LOOP_OBSERVER_S
+        norm = np.hypot(integ[:, 0], integ[:, 1])
+        integ = integ * np.minimum(1.0, self.p["accel_max"] / np.maximum(norm, 1e-9))[:, None]
+        self.integ = np.where(usable[:, None], integ, self.integ)
+        self.acc = np.where(usable[:, None], acc, self._loop_start(v[:, :2], *self._in_effect(t_sample, v)))
 
     # ---- guidance --------------------------------------------------------------------------
     def compensate(self, v_pred: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
@@ -219,6 +315,13 @@ class ResponsePredictor:
         fast, slow = g * (p["fast_gain"] / p["fast_tau"])[:, None], g * (p["slow_gain"] / p["slow_tau"])[:, None]
         want = (xf / p["fast_tau"][:, None] + xs / p["slow_tau"][:, None] + u * (1.0 - p["ff_gain"][:, None]))
         v_sp = want / np.maximum(fast + slow, 1e-3)
+        if self.loop.any():
+            # Loop vehicles: the setpoint lead under which the PID, with ``u`` as feed-forward,
+            # commands ``u`` plus the drag at the predicted velocity (xs is the integrator).
+            kd = p["loop_d"][:, None]
+            cmd = u + p["drag"][:, None] * v_pred  # what the thrust must give for u after the drag
+            lead = (cmd - xs - p["ff_gain"][:, None] * u + kd * xf) / np.maximum(p["loop_p"], 1e-3)[:, None]
+            v_sp = np.where(self.loop[:, None], v_pred + lead, v_sp)
         plain = v_pred + u * dt
         speed = np.linalg.norm(v_pred, axis=1, keepdims=True)
         bound = np.maximum(0.5, 0.6 * speed)
@@ -228,10 +331,12 @@ class ResponsePredictor:
         # While braking, never more speed than the vehicle has. The inverse may ask for more (it
         # counts on the slow mode to give way), but when the model is wrong that holds the speed:
         # with a feed-forward gain of 1.14 (the open-loop fit) real PX4 kept 2 m/s for 20 s with
-        # 1.9 m/s² of braking asked, until it left the geofence 50 m beyond its target.
+        # 1.9 m/s² of braking asked, until it left the geofence 50 m beyond its target. Not for
+        # loop vehicles: their lead pays the drag, and cutting it made every gentle braking a
+        # hard one (drag·v), which kept the lattice chattering.
         v_sp = plain + delta
         ahead = np.where(speed > 0.1, v_pred / np.maximum(speed, 0.1), 0.0)
-        braking = np.einsum("ij,ij->i", u, ahead) < 0.0
+        braking = (np.einsum("ij,ij->i", u, ahead) < 0.0) & ~self.loop
         over = np.einsum("ij,ij->i", v_sp - v_pred, ahead)
         excess = np.where(braking, np.maximum(over, 0.0), 0.0)
         return v_sp - excess[:, None] * ahead

@@ -22,6 +22,14 @@ __all__ = ["FitResult", "fit_record", "fit_records", "model_error", "replay"]
 DT = 0.02  # s, simulation step of the fit
 FREE = ("delay", "shaping_tau", "fast_tau", "fast_gain", "slow_tau", "slow_gain", "ff_gain", "accel_max",
         "z_tau", "z_gain")
+# The loop model: its D gain is held at the start's (with the drag and the thrust lag it is
+# nearly unidentifiable from velocity alone; PX4's MPC_XY_VEL_D_ACC is known), and accel_max too
+# (the script never reaches a tilt limit).
+FREE_LOOP = ("delay", "ff_gain", "loop_p", "loop_i", "drag", "thrust_tau", "z_tau", "z_gain")
+MODELS = ("modes", "loop")
+# PX4's velocity-loop defaults (MPC_XY_VEL_P/I/D_ACC 1.8/0.4/0.2) on SIH's drag (SIH_KDV/SIH_MASS 1/s).
+LOOP_START = ResponseParams(delay=0.05, ff_gain=1.0, accel_max=5.0, loop_p=1.8, loop_i=0.4, loop_d=0.2, drag=1.0,
+                            thrust_tau=0.1, z_tau=0.1)
 
 
 @dataclass(frozen=True)
@@ -77,12 +85,12 @@ def steps_of(rec: IdRecord, speed: float) -> set[int]:
     return out
 
 
-def fit_record(rec: IdRecord, *, start: ResponseParams | None = None) -> FitResult:
+def fit_record(rec: IdRecord, *, start: ResponseParams | None = None, model: str = "modes") -> FitResult:
     """The best-fitting parameters of the model for ``rec``."""
-    return fit_records([rec], start=start)
+    return fit_records([rec], start=start, model=model)
 
 
-def fit_records(recs: list[IdRecord], *, start: ResponseParams | None = None) -> FitResult:
+def fit_records(recs: list[IdRecord], *, start: ResponseParams | None = None, model: str = "modes") -> FitResult:
     """One set of parameters fitted to several records at once (the figures are over all).
 
     Why jointly: vehicles of one airframe and firmware share a response, and each record
@@ -93,12 +101,18 @@ def fit_records(recs: list[IdRecord], *, start: ResponseParams | None = None) ->
             raise ValueError("record too short to fit (needs the script's setpoints and telemetry)")
     if not recs:
         raise ValueError("no record to fit")
+    if model not in MODELS:
+        raise ValueError(f"unknown model {model!r} (one of: {', '.join(MODELS)})")
     measured = [rec.meas[replay(rec, ResponseParams())[0], 4:7] for rec in recs]
-    lo = np.array([PARAM_BOUNDS[k][0] for k in FREE])
-    hi = np.array([PARAM_BOUNDS[k][1] for k in FREE])
+    free = FREE_LOOP if model == "loop" else FREE
+    lo = np.array([PARAM_BOUNDS[k][0] for k in free])
+    hi = np.array([PARAM_BOUNDS[k][1] for k in free])
+    base = (start if start is not None and start.is_loop else LOOP_START) if model == "loop" else ResponseParams()
+    if model == "loop":
+        lo[free.index("loop_p")] = 0.05  # 0 would switch the structure
 
     def params_of(x: np.ndarray) -> ResponseParams:
-        return ResponseParams(**dict(zip(FREE, (float(v) for v in x))))
+        return replace(base, **dict(zip(free, (float(v) for v in x))))
 
     def residual(x: np.ndarray) -> np.ndarray:
         p = params_of(x)
@@ -108,13 +122,16 @@ def fit_records(recs: list[IdRecord], *, start: ResponseParams | None = None) ->
             parts += [err[:, 0], err[:, 1], 0.5 * err[:, 2]]
         return np.concatenate(parts)
 
-    guesses = [start or ResponseParams(),
-               ResponseParams(delay=0.1, fast_tau=0.5, fast_gain=0.85, slow_tau=5.0, slow_gain=0.1, ff_gain=0.5,
-                              accel_max=4.0),
-               ResponseParams(delay=0.1, shaping_tau=0.3, fast_tau=0.3, fast_gain=1.0, slow_gain=0.0, accel_max=2.5)]
+    if model == "loop":
+        guesses = [base, replace(base, loop_p=3.0, loop_i=1.0, drag=0.3, thrust_tau=0.2)]
+    else:
+        guesses = [start or ResponseParams(),
+                   ResponseParams(delay=0.1, fast_tau=0.5, fast_gain=0.85, slow_tau=5.0, slow_gain=0.1, ff_gain=0.5,
+                                  accel_max=4.0),
+                   ResponseParams(delay=0.1, shaping_tau=0.3, fast_tau=0.3, fast_gain=1.0, slow_gain=0.0, accel_max=2.5)]
     best = None
     for g in guesses:
-        x0 = np.clip([getattr(g, k) for k in FREE], lo + 1e-6, hi - 1e-6)
+        x0 = np.clip([getattr(g, k) for k in free], lo + 1e-6, hi - 1e-6)
         sol = least_squares(residual, x0, bounds=(lo, hi), x_scale="jac", diff_step=1e-3, max_nfev=120)
         if best is None or sol.cost < best.cost:
             best = sol

@@ -10,6 +10,17 @@ sum, so the steady-state gain is ``fast_gain + slow_gain``; a PX4-like vehicle t
 after a stop. The acceleration fields (feed-forward) enter the fast mode scaled by ``ff_gain``.
 The vertical axis is a first-order lag of its own with the same delay.
 
+A second structure, the *loop* model, is the autopilot's own velocity loop on a draggy point
+mass, selected by a profile with ``loop_p`` > 0: the commanded acceleration is
+``loop_p·(v_sp − v) + I + ff_gain·a_ff − loop_d·A`` (``I`` integrates ``loop_i·(v_sp − v)``;
+``A`` is the achieved thrust acceleration, reaching the command through a lag ``thrust_tau``,
+its norm limited to ``accel_max``) and the vehicle accelerates by ``A − drag·v``. That is PX4's
+PID velocity controller (MPC_XY_VEL_P/I/D_ACC) on SIH's linear drag (SIH_KDV / SIH_MASS), and
+it is why the two-mode model failed in closed loop: when ``fly`` keeps ``v_sp`` near the
+measured velocity, PX4's integrator does not charge, and the drag eats the feed-forward (the
+two-mode model's slow mode charges from ``v_sp`` alone and promised acceleration that never
+came; docs/response-model.md). The fast/slow parameters are unused by the loop model.
+
 The model is deliberately small: a handful of numbers a profile file can carry, that a mock
 can reproduce per vehicle and a predictor can replay over a 0.5 s horizon at every cycle.
 """
@@ -35,14 +46,40 @@ class ResponseParams:
     accel_max: float = 5.0  # m/s², horizontal norm of the fast mode's rate
     z_tau: float = 0.3  # s
     z_gain: float = 1.0
+    # The loop model (used when loop_p > 0): the autopilot's velocity PID and the drag it fights.
+    loop_p: float = 0.0  # 1/s
+    loop_i: float = 0.0  # 1/s^2
+    loop_d: float = 0.0  # on the achieved acceleration
+    drag: float = 0.0  # 1/s
+    thrust_tau: float = 0.0  # s, commanded to achieved acceleration
+
+    @property
+    def is_loop(self) -> bool:
+        return self.loop_p > 0.0
 
     @property
     def gain(self) -> float:
-        """Steady-state gain: measured / commanded speed after a long step."""
+        """Steady-state gain: measured / commanded speed after a long step (a loop with an
+        integrator gets there, however slowly)."""
+        if self.is_loop:
+            return 1.0 if self.loop_i > 0.0 else self.loop_p / (self.loop_p + self.drag)
         return self.fast_gain + self.slow_gain
 
+    @property
+    def response_lag(self) -> float:
+        """Seconds until the vehicle has mostly answered a change: dead time plus the loop's
+        own time constant (for the two-mode model, the fast mode stretched by how little of
+        a change it delivers: PX4 SIH's 65 % makes it brake late)."""
+        if self.is_loop:
+            return self.delay + self.thrust_tau + (1.0 + self.loop_d) / (self.loop_p + self.drag)
+        return self.delay + self.shaping_tau + self.fast_tau / min(max(self.fast_gain, 0.2), 1.0)
+
     def as_dict(self) -> dict[str, float]:
-        return {k: round(float(v), 4) for k, v in asdict(self).items()}
+        """Only the parameters the structure uses (a two-mode profile has no loop keys)."""
+        loop = {"loop_p", "loop_i", "loop_d", "drag", "thrust_tau"}
+        modes = {"shaping_tau", "fast_tau", "fast_gain", "slow_tau", "slow_gain"}
+        skip = modes if self.is_loop else loop
+        return {k: round(float(v), 4) for k, v in asdict(self).items() if k not in skip}
 
     @classmethod
     def from_dict(cls, data: dict[str, float]) -> "ResponseParams":
@@ -70,6 +107,11 @@ PARAM_BOUNDS: dict[str, tuple[float, float]] = {
     "accel_max": (0.5, 20.0),
     "z_tau": (0.02, 5.0),
     "z_gain": (0.2, 1.5),
+    "loop_p": (0.0, 10.0),
+    "loop_i": (0.0, 10.0),
+    "loop_d": (0.0, 1.0),
+    "drag": (0.0, 5.0),
+    "thrust_tau": (0.0, 1.0),
 }
 
 
@@ -78,7 +120,10 @@ def simulate(p: ResponseParams, t: np.ndarray, v_sp: np.ndarray, a_ff: np.ndarra
     """Velocities (len(t), 3) at uniform times ``t`` for setpoints held at those times.
 
     ``v_sp``/``a_ff`` are (len(t), 3) setpoints *as sent* at each time; the delay shifts them.
-    ``v0``: the measured velocity at ``t[0]`` (taken as all in the fast mode)."""
+    ``v0``: the measured velocity at ``t[0]`` (taken as all in the fast mode; for the loop
+    model, as flown steadily, the integrator holding the drag)."""
+    if p.is_loop:
+        return _simulate_loop(p, t, v_sp, a_ff, v0)
     n = len(t)
     dt = float(t[1] - t[0]) if n > 1 else 0.02
     u, a = _delayed(v_sp, p.delay / dt), _delayed(a_ff, p.delay / dt, fill_zero=True)
@@ -107,6 +152,44 @@ def simulate(p: ResponseParams, t: np.ndarray, v_sp: np.ndarray, a_ff: np.ndarra
         xs[0] += (sg * sh[0] - xs[0]) * k_s
         xs[1] += (sg * sh[1] - xs[1]) * k_s
         xf[2] += (zg * ud - xf[2]) * k_z
+    return out
+
+
+def loop_accel(p: ResponseParams, e: np.ndarray, integ: np.ndarray, a_ff: np.ndarray, achieved: np.ndarray) -> np.ndarray:
+    """The loop model's commanded acceleration (rows of horizontal vectors), norm-limited."""
+    cmd = p.loop_p * e + integ + p.ff_gain * a_ff - p.loop_d * achieved
+    norm = np.hypot(cmd[..., 0], cmd[..., 1])
+    return cmd * np.minimum(1.0, p.accel_max / np.maximum(norm, 1e-9))[..., None]
+
+
+def _simulate_loop(p: ResponseParams, t: np.ndarray, v_sp: np.ndarray, a_ff: np.ndarray,
+                   v0: np.ndarray | None) -> np.ndarray:
+    n = len(t)
+    dt = float(t[1] - t[0]) if n > 1 else 0.02
+    u, a = _delayed(v_sp, p.delay / dt), _delayed(a_ff, p.delay / dt, fill_zero=True)
+    start = np.zeros(3) if v0 is None else np.asarray(v0, dtype=float)
+    vn, ve, vd = (float(x) for x in start)
+    i_n, i_e = p.drag * vn, p.drag * ve  # flying steadily: the integrator holds the drag
+    an, ae = i_n, i_e
+    k_th = 1.0 - math.exp(-dt / p.thrust_tau) if p.thrust_tau > 1e-6 else 1.0
+    k_z = 1.0 - math.exp(-dt / p.z_tau)
+    kp, ki, kd, c, ff, lim, zg = p.loop_p, p.loop_i, p.loop_d, p.drag, p.ff_gain, p.accel_max, p.z_gain
+    out = np.empty((n, 3))
+    for k, (un, ue, ud), (fn, fe, _) in zip(range(n), u.tolist(), a.tolist()):
+        out[k] = (vn, ve, vd)
+        en, ee = un - vn, ue - ve
+        cn = kp * en + i_n + ff * fn - kd * an
+        ce = kp * ee + i_e + ff * fe - kd * ae
+        norm = math.hypot(cn, ce)
+        if norm > lim:
+            cn, ce = cn * lim / norm, ce * lim / norm
+        an += (cn - an) * k_th
+        ae += (ce - ae) * k_th
+        vn += (an - c * vn) * dt
+        ve += (ae - c * ve) * dt
+        i_n += ki * en * dt
+        i_e += ki * ee * dt
+        vd += (zg * ud - vd) * k_z
     return out
 
 

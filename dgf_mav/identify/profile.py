@@ -23,6 +23,8 @@ __all__ = ["Profile", "load_profile", "dialect_profile", "SHIPPED", "write_profi
 SHIPPED = {"px4_sih": "px4_sih.yaml", "ardupilot_copter": "ardupilot_copter.yaml"}
 DIALECT_DEFAULT = {"px4": "px4_sih", "ardupilot": "ardupilot_copter"}
 MODEL_NAME = "delay+shaping+fast+slow"
+LOOP_MODEL_NAME = "delay+pid+drag"  # the loop model (ResponseParams.is_loop)
+MODEL_NAMES = (MODEL_NAME, LOOP_MODEL_NAME)
 
 
 @dataclass(frozen=True)
@@ -35,7 +37,8 @@ class Profile:
     source: dict[str, Any] = field(default_factory=dict)
 
     def to_yaml(self) -> str:
-        doc = {"profile": self.name, "autopilot": self.autopilot, "model": MODEL_NAME,
+        model = LOOP_MODEL_NAME if self.params.is_loop else MODEL_NAME
+        doc = {"profile": self.name, "autopilot": self.autopilot, "model": model,
                "response": self.params.as_dict(), "fit": self.fit, "steps_2ms": self.steps, "source": self.source}
         head = (f"# Velocity response of {self.name} ({self.autopilot}): see docs/response-model.md.\n"
                 "# Written by `dgf-mav identify`; only the `response` block is read as the model.\n")
@@ -45,12 +48,16 @@ class Profile:
 def _from_doc(doc: Any, where: str) -> Profile:
     if not isinstance(doc, dict) or not isinstance(doc.get("response"), dict):
         raise InputError(f"{where}: not a response profile (needs a `response:` mapping)")
-    if doc.get("model", MODEL_NAME) != MODEL_NAME:
-        raise InputError(f"{where}: model {doc.get('model')!r} is not {MODEL_NAME!r}")
+    model = doc.get("model", MODEL_NAME)
+    if model not in MODEL_NAMES:
+        raise InputError(f"{where}: model {model!r} is not one of {', '.join(MODEL_NAMES)}")
     try:
         params = ResponseParams.from_dict(doc["response"])
     except (ValueError, TypeError) as err:
         raise InputError(f"{where}: {err}") from None
+    if params.is_loop != (model == LOOP_MODEL_NAME):
+        raise InputError(f"{where}: model {model!r} does not match its parameters "
+                         f"({LOOP_MODEL_NAME!r} needs loop_p > 0, {MODEL_NAME!r} none)")
     return Profile(str(doc.get("profile", Path(where).stem)), params, str(doc.get("autopilot", "")),
                    dict(doc.get("fit") or {}), dict(doc.get("steps_2ms") or {}), dict(doc.get("source") or {}))
 

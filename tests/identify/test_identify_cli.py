@@ -146,3 +146,25 @@ def test_several_vehicles_records_also_give_one_joint_profile(tmp_path: Path) ->
     assert joint.steps["steps"] == 4 and joint.steps["stop_s"] is not None, joint.steps
     assert {p.name for p in (tmp_path / "out").glob("profile-*.yaml")} == {
         "profile-1.yaml", "profile-2.yaml", "profile-px4_sih-joint.yaml"}
+
+
+@pytest.mark.cpu_bound
+def test_the_loop_model_fit_recovers_the_vehicles_loop(tmp_path: Path) -> None:
+    """``--model loop`` on a record of a vehicle that is a velocity PID on a draggy mass (the
+    mock's PX4): the fit finds its drag, integrator and lag, and writes a loop-model profile
+    that both the product and the mock read."""
+    from tests.identify.drive import drive
+    from dgf_mav.identify.script import short_script
+
+    drive(short_script(2.0, step_s=10.0, stop_s=8.0), load_response("px4_sih")).save(tmp_path / "rec", "record-1")
+    proc = dgf_mav("identify", "--from-record", str(tmp_path / "rec"), "--model", "loop",
+                   "--out", str(tmp_path / "out"), timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "velocity loop P" in proc.stdout and "drag" in proc.stdout, proc.stdout
+    path = tmp_path / "out" / "profile-1.yaml"
+    fitted, truth = load_profile(path).params, load_profile("px4_sih").params
+    assert fitted.is_loop and "model: delay+pid+drag" in path.read_text()
+    assert abs(fitted.drag - truth.drag) <= 0.15 * truth.drag, fitted
+    assert abs(fitted.loop_i - truth.loop_i) <= 0.2 * truth.loop_i, fitted
+    assert abs(fitted.thrust_tau - truth.thrust_tau) <= 0.05, fitted
+    assert load_response(str(path)).drag == pytest.approx(fitted.drag, abs=1e-4)

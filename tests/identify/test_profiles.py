@@ -15,24 +15,29 @@ from mock_autopilot.response import default_response, load_response
 pytestmark = pytest.mark.cpu_bound  # profiles and models only: no socket, no clock
 
 
-def test_the_mock_ships_the_products_profiles_byte_for_byte_but_px4s_by_design() -> None:
-    """One ArduCopter model for both. PX4's differ on purpose: the mock's is the joint fit that
-    imitates PX4 best, the predictor's the one that flew real PX4 best (each file says why)."""
+def test_the_mock_ships_the_products_profiles_byte_for_byte() -> None:
+    """One model per autopilot for mock and predictor: the mock imitates what the predictor
+    assumes, so a flight on the mock tests the model, and a SITL flight tests both against the
+    real autopilot. (Two PX4 models, one each, were tried: docs/response-model.md.)"""
     assert SHIPPED == MOCK_SHIPPED
-    for name, filename in SHIPPED.items():
+    for filename in SHIPPED.values():
         product = resources.files("dgf_mav.profiles").joinpath(filename).read_text()
         mock = resources.files("mock_autopilot.profiles").joinpath(filename).read_text()
-        if name == "px4_sih":
-            assert product != mock and "Deliberately not the mock's profile" in yaml.safe_load(product)["source"]["note"]
-        else:
-            assert product == mock, f"{filename}: mock_autopilot/profiles differs from dgf_mav/profiles"
+        assert product == mock, f"{filename}: mock_autopilot/profiles differs from dgf_mav/profiles"
+
+
+def test_the_shipped_px4_profile_is_the_loop_model() -> None:
+    """PX4's is its velocity PID on a draggy point mass, not the two-mode model, because only
+    the loop model is right in closed loop (docs/response-model.md)."""
+    p = load_profile("px4_sih").params
+    assert p.is_loop and p.loop_i > 0 and p.drag > 0
+    assert p.gain == 1.0  # the integrator gets there
 
 
 @pytest.mark.parametrize("package", ["dgf_mav.profiles", "mock_autopilot.profiles"])
 @pytest.mark.parametrize("name", sorted(SHIPPED))
 def test_both_readers_agree_on_every_parameter(name: str, package: str) -> None:
-    """The product and the mock read any profile file alike. (Their shipped PX4 files differ on
-    purpose: the mock's imitates PX4 best, the predictor's flies it best; see the files.)"""
+    """The product and the mock read any profile file alike, either model structure."""
     path = Path(str(resources.files(package).joinpath(SHIPPED[name])))
     product = load_profile(path).params.as_dict()
     mock = load_response(str(path))
@@ -51,10 +56,12 @@ def test_each_dialect_and_firmware_defaults_to_its_own_profile() -> None:
     assert default_response("ardupilot").name == load_profile("ardupilot_copter").name
 
 
-def test_px4_profile_has_the_measured_shortfall_mode() -> None:
-    """PX4 SIH reaches only part of a step fast and creeps on: a slow mode carries the rest."""
+def test_px4_profile_has_the_measured_shortfall_and_slow_tail() -> None:
+    """PX4 SIH reaches only part of a step fast and creeps on: its P loop balances the drag
+    short of the setpoint, and the integrator makes up the rest over seconds."""
     p = load_profile("px4_sih").params
-    assert p.fast_gain < 0.85 and p.slow_gain > 0.1 and p.slow_tau > 2.0
+    assert 0.55 < p.loop_p / (p.loop_p + p.drag) < 0.85
+    assert (p.loop_p + p.drag) / p.loop_i > 4.0  # the integrator's time constant, seconds
 
 
 BAD = {
@@ -65,6 +72,9 @@ BAD = {
     "range.yaml": "response: {fast_tau: -1}\n",
     "nan.yaml": "response: {fast_gain: .nan}\n",
     "text.yaml": "response: {delay: soon}\n",
+    "model.yaml": "model: magic\nresponse: {delay: 0.1}\n",
+    "mismatch.yaml": "model: delay+pid+drag\nresponse: {delay: 0.1}\n",
+    "unmarked.yaml": "response: {loop_p: 2.0, drag: 0.9}\n",
 }
 
 

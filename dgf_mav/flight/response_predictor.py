@@ -90,7 +90,6 @@ class ResponsePredictor:
         self.loop = np.full(n, self.default.is_loop)
         self.integ = np.zeros((n, 2))  # loop model: the autopilot's velocity integrator, observed
         self._prev_v = np.zeros((n, 2))  # the last sample's horizontal velocity
-        self.acc = np.zeros((n, 2))  # loop model: the thrust acceleration at the last sample
 
     def set_profile(self, i: int, params: ResponseParams, label: str) -> None:
         """Vehicle ``i`` follows ``params`` (its dialect's profile, or the mission's)."""
@@ -162,14 +161,11 @@ class ResponsePredictor:
         v = v + (acc - p["drag"][:, None] * v) * dt_col
         return acc, integ + p["loop_i"][:, None] * e * dt_col, v
 
-    def _in_effect(self, t_sample: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Horizontal (setpoint, feed-forward) acting on each vehicle at its sample time."""
-        u, a = self._lookup(np.where(np.isfinite(t_sample), t_sample, 0.0) - self._lag(), v)
-        return u[:, :2], a[:, :2]
-
     def _loop_start(self, v: np.ndarray, u: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """The loop's thrust acceleration taken as settled on the setpoint in effect: where the
-        observer has no previous sample to run the model from (first sample, after a gap)."""
+        """The loop's thrust acceleration at a sample, taken as settled on the setpoint then in
+        effect. Why not carried from sample to sample: it lags by only ~0.1 s, and carrying it
+        flew slower in sim (seeds 0-2: 40.8/39.9/37.6 s against 39.9/39.0/37.3) and real PX4
+        kept less separation after the passage in 2 runs (truth 4.06-4.08 m against 4.47-4.57)."""
         p = self.p
         cmd = (p["loop_p"][:, None] * (u - v) + self.integ + p["ff_gain"][:, None] * a) / (1.0 + p["loop_d"][:, None])
         norm = np.hypot(cmd[:, 0], cmd[:, 1])
@@ -220,7 +216,8 @@ class ResponsePredictor:
         lag = self._lag()
         loop = self.loop[:, None]
         if self.loop.any():  # loop rows: xf is the thrust acceleration, xs the integrator
-            xf = np.where(loop, self.acc, xf)
+            u0, a0 = self._lookup(t0 - lag, v)
+            xf = np.where(loop, self._loop_start(v[:, :2], u0[:, :2], a0[:, :2]), xf)
             xs = np.where(loop, self.integ, xs)
         for k in range(m):
             u, a = self._lookup(t0 + (k + 0.5) * dt - lag, v)
@@ -290,7 +287,8 @@ class ResponsePredictor:
         t0 = np.where(usable, prev_t, 0.0)
         vm, integ = prev_v.copy(), self.integ.copy()
         lag = self._lag()
-        acc = self.acc.copy()
+        u0, a0 = self._lookup(t0 - lag, np.zeros((self.n, 3)))
+        acc = self._loop_start(vm, u0[:, :2], a0[:, :2])
         for k in range(m):
             u, a = self._lookup(t0 + (k + 0.5) * dt - lag, np.zeros((self.n, 3)))
             acc, integ, vm = self._loop_step(acc, integ, vm, u[:, :2], a[:, :2], dt)
@@ -301,7 +299,6 @@ class ResponsePredictor:
         norm = np.hypot(integ[:, 0], integ[:, 1])
         integ = integ * np.minimum(1.0, self.p["accel_max"] / np.maximum(norm, 1e-9))[:, None]
         self.integ = np.where(usable[:, None], integ, self.integ)
-        self.acc = np.where(usable[:, None], acc, self._loop_start(v[:, :2], *self._in_effect(t_sample, v)))
 
     # ---- guidance --------------------------------------------------------------------------
     def compensate(self, v_pred: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:

@@ -293,8 +293,9 @@ class ResponsePredictor:
             u, a = self._lookup(t0 + (k + 0.5) * dt - lag, np.zeros((self.n, 3)))
             acc, integ, vm = self._loop_step(acc, integ, vm, u[:, :2], a[:, :2], dt)
         missed = v[:, :2] - vm
-        norm = np.hypot(missed[:, 0], missed[:, 1])
-        missed = np.where((norm < LOOP_MAX_INNOVATION)[:, None], missed, 0.0)
+        # A sample the model misses by more than LOOP_MAX_INNOVATION (or one run from such a
+        # sample) is telemetry trouble: the integrator keeps its value across it.
+        usable &= np.hypot(missed[:, 0], missed[:, 1]) < LOOP_MAX_INNOVATION
         integ = integ + (1.0 + self.p["loop_d"][:, None]) * missed / LOOP_OBSERVER_S
         norm = np.hypot(integ[:, 0], integ[:, 1])
         integ = integ * np.minimum(1.0, self.p["accel_max"] / np.maximum(norm, 1e-9))[:, None]

@@ -131,8 +131,9 @@ class ResponsePredictor:
         return self.p["delay"] + self.p["shaping_tau"]  # a short shaping lag acts like dead time
 
     def _advance_shadow(self, t: float) -> None:
-        """Run the open-loop shadow (nominal gain) up to ``t`` on the setpoints sent."""
-        if self._count == 0 or not math.isfinite(self.sh_t):
+        """Run the open-loop shadow (nominal gain) up to ``t`` on the setpoints sent (two-mode
+        vehicles only use it: a swarm of loop vehicles skips it)."""
+        if self._count == 0 or not math.isfinite(self.sh_t) or self.loop.all():
             self.sh_t = t
             return
         span = min(t - self.sh_t, 2.0)
@@ -215,6 +216,7 @@ class ResponsePredictor:
         k_z = 1.0 - np.exp(-dt / self.p["z_tau"])
         lag = self._lag()
         loop = self.loop[:, None]
+        all_loop = bool(self.loop.all())
         if self.loop.any():  # loop rows: xf is the thrust acceleration, xs the integrator
             u0, a0 = self._lookup(t0 - lag, v)
             xf = np.where(loop, self._loop_start(v[:, :2], u0[:, :2], a0[:, :2]), xf)
@@ -222,7 +224,9 @@ class ResponsePredictor:
         for k in range(m):
             u, a = self._lookup(t0 + (k + 0.5) * dt - lag, v)
             v_old = v.copy()
-            if self.loop.any():
+            if all_loop:  # PX4 swarms: the two-mode step would be thrown away
+                xf, xs, v[:, :2] = self._loop_step(xf, xs, v[:, :2], u[:, :2], a[:, :2], dt)
+            elif self.loop.any():
                 lf, ls, lv = self._loop_step(xf, xs, v[:, :2], u[:, :2], a[:, :2], dt)
                 xf, xs = self._model_step(xf, xs, u[:, :2], a[:, :2], dt, self.gain)
                 xf, xs = np.where(loop, lf, xf), np.where(loop, ls, xs)
@@ -240,7 +244,7 @@ class ResponsePredictor:
         """Online gain: measured vs shadow velocity on fresh samples, bounded and forgetting."""
         fresh = np.isfinite(t_sample) & (t_sample > self._last_sample)
         self._observe_integrator(v, t_sample, fresh)
-        if not self.adapt or not fresh.any():
+        if not self.adapt or not fresh.any() or self.loop.all():
             self._last_sample = np.where(fresh, t_sample, self._last_sample)
             return
         dt = np.where(np.isfinite(self._last_sample), t_sample - self._last_sample, 0.0)

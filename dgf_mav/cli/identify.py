@@ -72,9 +72,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--stagger", type=non_negative_float, default=0.0, metavar="S",
                    help="vehicle seconds between one vehicle's script start and the next's (SITL clones "
                         "share one noise sequence: stagger them so a joint fit averages it out)")
-    p.add_argument("--model", choices=("modes", "loop"), default="modes",
-                   help="model structure to fit: modes (dead time, fast and slow modes; default) or loop "
-                        "(the autopilot's velocity PID on a draggy point mass: PX4)")
+    p.add_argument("--model", choices=("auto", "modes", "loop"), default="auto",
+                   help="model structure to fit: loop (the autopilot's velocity PID on a draggy point mass), "
+                        "modes (dead time, fast and slow modes), or auto (default): loop for PX4, modes otherwise")
     p.add_argument("--from-record", type=Path, metavar="DIR",
                    help="refit the records in DIR (written by an earlier identify) instead of flying")
     add_common(p)
@@ -117,7 +117,7 @@ def run_identify(args: argparse.Namespace) -> int:
     failed = 0
     for rec in records:
         try:
-            result = fit_record(rec, model=args.model)
+            result = fit_record(rec, model=model_for(rec.autopilot, args.model))
         except ValueError as err:
             print(f"sysid {rec.sysid}: cannot fit: {err}")
             failed += 1
@@ -131,7 +131,16 @@ def run_identify(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
-def _joint_profiles(records: list[IdRecord], out: Path, script: str, model: str = "modes") -> int:
+def model_for(autopilot: str, model: str) -> str:
+    """The structure to fit: as asked, or for ``auto`` the loop model for PX4 (its velocity
+    PID and airframe drag are what decides closed-loop flight, docs/response-model.md) and the
+    two-mode model for everything else (ArduCopter fits it to 0.04 m/s)."""
+    if model != "auto":
+        return model
+    return "loop" if autopilot == "px4" else "modes"
+
+
+def _joint_profiles(records: list[IdRecord], out: Path, script: str, model: str = "auto") -> int:
     """One profile per autopilot fitted over all its vehicles' records (when it has several).
 
     Why: a swarm of one airframe wants one profile, and the joint fit averages out what each
@@ -146,7 +155,7 @@ def _joint_profiles(records: list[IdRecord], out: Path, script: str, model: str 
         if len(recs) < 2:
             continue
         try:
-            result = fit_records(recs, model=model)
+            result = fit_records(recs, model=model_for(autopilot, model))
         except ValueError as err:
             print(f"{autopilot} (joint): cannot fit: {err}")
             failed += 1

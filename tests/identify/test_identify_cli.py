@@ -168,3 +168,10 @@ def test_the_loop_model_fit_recovers_the_vehicles_loop(tmp_path: Path) -> None:
     assert abs(fitted.loop_i - truth.loop_i) <= 0.2 * truth.loop_i, fitted
     assert abs(fitted.thrust_tau - truth.thrust_tau) <= 0.05, fitted
     assert load_response(str(path)).drag == pytest.approx(fitted.drag, abs=1e-4)
+
+
+def test_identify_fits_the_loop_model_to_px4_and_two_modes_to_the_rest() -> None:
+    from dgf_mav.cli.identify import model_for
+
+    assert model_for("px4", "auto") == "loop" and model_for("ardupilot", "auto") == "modes"
+    assert model_for("px4", "modes") == "modes" and model_for("ardupilot", "loop") == "loop"

@@ -32,6 +32,7 @@ import math
 
 import numpy as np
 
+from dgf_mav.core.vectors import clamp_norm
 from dgf_mav.flight.prediction_audit import PredictionAudit
 from dgf_mav.identify.model import ResponseParams
 
@@ -153,9 +154,8 @@ class ResponsePredictor:
         p = self.p
         dt_col = np.asarray(dt, dtype=float).reshape(-1, 1) if np.ndim(dt) else dt
         e = u - v
-        cmd = p["loop_p"][:, None] * e + integ + p["ff_gain"][:, None] * a - p["loop_d"][:, None] * acc
-        norm = np.hypot(cmd[:, 0], cmd[:, 1])
-        cmd = cmd * np.minimum(1.0, p["accel_max"] / np.maximum(norm, 1e-9))[:, None]
+        cmd = clamp_norm(p["loop_p"][:, None] * e + integ + p["ff_gain"][:, None] * a - p["loop_d"][:, None] * acc,
+                         p["accel_max"])
         tau = np.maximum(p["thrust_tau"], 1e-6)
         k_th = np.where(p["thrust_tau"] > 1e-6, 1.0 - np.exp(-np.asarray(dt, dtype=float) / tau), 1.0)
         acc = acc + (cmd - acc) * np.reshape(k_th, (-1, 1))
@@ -169,8 +169,7 @@ class ResponsePredictor:
         kept less separation after the passage in 2 runs (truth 4.06-4.08 m against 4.47-4.57)."""
         p = self.p
         cmd = (p["loop_p"][:, None] * (u - v) + self.integ + p["ff_gain"][:, None] * a) / (1.0 + p["loop_d"][:, None])
-        norm = np.hypot(cmd[:, 0], cmd[:, 1])
-        return cmd * np.minimum(1.0, p["accel_max"] / np.maximum(norm, 1e-9))[:, None]
+        return clamp_norm(cmd, p["accel_max"])
 
     def _model_step(self, xf: np.ndarray, xs: np.ndarray, u: np.ndarray, a: np.ndarray, dt: float | np.ndarray,
                     gain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -300,9 +299,7 @@ class ResponsePredictor:
         # A sample the model misses by more than LOOP_MAX_INNOVATION (or one run from such a
         # sample) is telemetry trouble: the integrator keeps its value across it.
         usable &= np.hypot(missed[:, 0], missed[:, 1]) < LOOP_MAX_INNOVATION
-        integ = integ + (1.0 + self.p["loop_d"][:, None]) * missed / LOOP_OBSERVER_S
-        norm = np.hypot(integ[:, 0], integ[:, 1])
-        integ = integ * np.minimum(1.0, self.p["accel_max"] / np.maximum(norm, 1e-9))[:, None]
+        integ = clamp_norm(integ + (1.0 + self.p["loop_d"][:, None]) * missed / LOOP_OBSERVER_S, self.p["accel_max"])
         self.integ = np.where(usable[:, None], integ, self.integ)
 
     # ---- guidance --------------------------------------------------------------------------

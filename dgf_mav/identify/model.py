@@ -155,13 +155,6 @@ def simulate(p: ResponseParams, t: np.ndarray, v_sp: np.ndarray, a_ff: np.ndarra
     return out
 
 
-def loop_accel(p: ResponseParams, e: np.ndarray, integ: np.ndarray, a_ff: np.ndarray, achieved: np.ndarray) -> np.ndarray:
-    """The loop model's commanded acceleration (rows of horizontal vectors), norm-limited."""
-    cmd = p.loop_p * e + integ + p.ff_gain * a_ff - p.loop_d * achieved
-    norm = np.hypot(cmd[..., 0], cmd[..., 1])
-    return cmd * np.minimum(1.0, p.accel_max / np.maximum(norm, 1e-9))[..., None]
-
-
 def _simulate_loop(p: ResponseParams, t: np.ndarray, v_sp: np.ndarray, a_ff: np.ndarray,
                    v0: np.ndarray | None) -> np.ndarray:
     n = len(t)

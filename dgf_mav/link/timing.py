@@ -17,14 +17,36 @@ import math
 
 
 class OffsetEstimator:
-    """Windowed minimum of ``arrival − vehicle_time`` (both in our mission seconds)."""
+    """Lower envelope of ``arrival − vehicle_time`` (both in our mission seconds), drift included.
 
-    def __init__(self, window_s: float = 10.0) -> None:
-        self.half = window_s / 2.0
+    The minimum over a window is robust to jitter, but only while the two clocks run at the same
+    rate. A vehicle whose clock runs slow (a SITL or mock that cannot keep up with its speed-up,
+    a starved machine) makes the difference grow steadily, and a 10 s minimum then lags the
+    truth by up to 10 s × the shortfall: at 75 % rate the ages read 1-2 s too old and the
+    predictor flew every vehicle that far into a future that never came (the mock at
+    ``--time-scale 4`` with N=28 did exactly that). So the minimum is taken over a short window
+    of two buckets (a second: 50 samples at 50 Hz, still far below the jitter), each bucket's
+    minimum carried forward along the drift, and the drift is the Theil-Sen slope through the
+    minima of the last few seconds' buckets (a median of pairwise slopes: one bucket whose every
+    sample was late does not tilt it). Where the drift estimate lags a change of rate, the error
+    stays below the window times that change, and the newest bucket bounds it from above.
+    A drift below ``DEADBAND`` (0.3 %) counts as none.
+    """
+
+    SLOPE_BUCKETS = 8  # the last ones, for the drift: 4 s with the default window
+    DEADBAND = 0.003
+    MAX_SLOPE = 0.9  # a clock at a tenth of ours or slower is not tracked any further
+
+    def __init__(self, window_s: float = 1.0) -> None:
+        self.bucket_s = window_s / 2.0
+        self._done: list[tuple[float, float]] = []  # (arrival of the minimum, minimum) per bucket
         self._cur = math.inf
-        self._prev = math.inf
+        self._cur_t = 0.0
         self._bucket_start = -math.inf
         self._last_vehicle_t = -math.inf
+        self._last_arrival = 0.0
+        self.slope = 0.0  # d(offset)/dt: positive while the vehicle's clock runs slow
+        self._base = math.inf  # min over done buckets of (minimum − slope · its arrival)
         self.resets = 0
         self.samples = 0
 
@@ -33,27 +55,51 @@ class OffsetEstimator:
             self.reset()
             self.resets += 1
         self._last_vehicle_t = vehicle_t
-        if arrival_t - self._bucket_start >= self.half:
-            self._prev, self._cur = self._cur, math.inf
+        if arrival_t - self._bucket_start >= self.bucket_s:
+            self._close_bucket()
             self._bucket_start = arrival_t
         diff = arrival_t - vehicle_t
         if diff < self._cur:
-            self._cur = diff
+            self._cur, self._cur_t = diff, arrival_t
+        self._last_arrival = arrival_t
         self.samples += 1
 
+    def _close_bucket(self) -> None:
+        if math.isfinite(self._cur):
+            self._done.append((self._cur_t, self._cur))
+            del self._done[: -self.SLOPE_BUCKETS]
+        self._cur = math.inf
+        recent = self._done[-self.SLOPE_BUCKETS:]
+        slope = _theil_sen(recent) if len(recent) >= 4 else 0.0
+        self.slope = 0.0 if abs(slope) < self.DEADBAND else max(-self.MAX_SLOPE, min(self.MAX_SLOPE, slope))
+        self._base = min((m - self.slope * t for t, m in self._done[-1:]), default=math.inf)
+
     def reset(self) -> None:
-        self._cur = self._prev = math.inf
+        self._done = []
+        self._cur = math.inf
         self._bucket_start = -math.inf
         self._last_vehicle_t = -math.inf
+        self.slope = 0.0
+        self._base = math.inf
 
     @property
     def offset(self) -> float:
-        """``min(arrival − vehicle_time)``; ``inf`` before the first sample."""
-        return min(self._cur, self._prev)
+        """The envelope at the latest arrival; ``inf`` before the first sample."""
+        base = min(self._base, self._cur - self.slope * self._cur_t)
+        return base + self.slope * self._last_arrival
 
     @property
     def ready(self) -> bool:
         return self.samples > 0
+
+
+def _theil_sen(points: list[tuple[float, float]]) -> float:
+    slopes = sorted((m2 - m1) / (t2 - t1) for k, (t1, m1) in enumerate(points) for t2, m2 in points[k + 1:]
+                    if t2 - t1 > 1e-9)
+    if not slopes:
+        return 0.0
+    mid = len(slopes) // 2
+    return slopes[mid] if len(slopes) % 2 else 0.5 * (slopes[mid - 1] + slopes[mid])
 
 
 class RttEstimator:

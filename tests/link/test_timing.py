@@ -56,3 +56,44 @@ def test_jitter_on_a_clock_that_keeps_up_is_never_called_slow() -> None:
     rate = ClockRate()
     for k in range(1, 3001):  # 300 s at 10 Hz, arrivals jittered by up to 80 ms
         assert rate.add(k * 0.1, k * 0.1 + rng.exponential(0.02)) is None
+
+
+def _age_errors(rates, *, seed: int, min_delay: float = 0.002, jitter: float = 0.01, hz: float = 50.0,
+                est: OffsetEstimator | None = None):
+    """Feed samples from a vehicle whose clock runs at ``rates[k]`` of ours; yield the error of
+    the sample time we reconstruct, in mission seconds, per sample."""
+    rng = np.random.default_rng(seed)
+    est = est if est is not None else OffsetEstimator()
+    rtt = RttEstimator()
+    rtt.add(2 * min_delay)
+    vt, now = 5.0, 100.0
+    for rate in rates:
+        now += 1.0 / hz
+        vt += rate / hz
+        est.add(vt, now + min_delay + rng.exponential(jitter))
+        yield sample_time(vt, est, rtt) - now
+
+
+def test_a_vehicle_clock_running_slow_does_not_make_its_samples_look_old() -> None:
+    # 75 % of our rate: a plain 10 s minimum read these samples up to 2.5 s old.
+    est = OffsetEstimator()
+    errors = np.array(list(_age_errors([0.75] * 1500, seed=3, est=est)))
+    assert np.abs(errors[250:]).max() < 0.04, np.abs(errors[250:]).max()
+    assert abs(est.slope - 0.25) < 0.01
+
+
+def test_a_clock_that_starts_lagging_is_followed_within_seconds() -> None:
+    errors = np.array(list(_age_errors([1.0] * 1000 + [0.7] * 1000 + [1.0] * 1000, seed=4)))
+    assert np.abs(errors[100:1000]).max() < 0.01  # on time
+    assert np.abs(errors[1000:1250]).max() < 0.4  # while the drift is being measured
+    assert np.abs(errors[1250:2000]).max() < 0.04  # from 5 s into the lag
+    assert np.abs(errors[2250:]).max() < 0.04  # and 5 s after it ends
+
+
+def test_a_clock_that_keeps_up_shows_no_drift_under_heavy_jitter() -> None:
+    est = OffsetEstimator()
+    slopes = []
+    for k, error in enumerate(_age_errors([1.0] * 3000, seed=5, jitter=0.04, est=est)):
+        assert k < 100 or abs(error) < 0.02
+        slopes.append(est.slope)
+    assert max(map(abs, slopes)) < 0.003 + 1e-12

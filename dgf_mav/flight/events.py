@@ -23,9 +23,10 @@ SAFETY = {"geofence_breach", "altitude_limit", "separation_hold", "sysid_collisi
 LOUD = {"ready", "ready_wait", "offboard_refused", "armed", "climb", "start", "dgf_end", "hold", "land", "landed", "stale",
         "failsafe", "vehicle_back", "stall", "abort", "pause", "resume", "hold_failed", "climb_timeout",
         "command_rejected", "vehicle_reboot", "internal_error", "autopilot_refused", "safe_stop_timeout",
-        "vehicle_clock_slow", "vehicle_clock_ok", *SAFETY}
+        "vehicle_clock_slow", "vehicle_clock_ok", "overload", *SAFETY}
 WARN = {"stale", "failsafe", "vehicle_back", "stall", "abort", "hold_failed", "climb_timeout", "command_rejected",
-        "vehicle_reboot", "internal_error", "autopilot_refused", "safe_stop_timeout", "vehicle_clock_slow", *SAFETY}
+        "vehicle_reboot", "internal_error", "autopilot_refused", "safe_stop_timeout", "vehicle_clock_slow", "overload",
+        *SAFETY}
 
 
 class EventLog:

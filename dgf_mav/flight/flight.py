@@ -41,10 +41,11 @@ from dgf_mav.flight.predictor import bind_braking, bind_profiles, make_predictor
 from dgf_mav.flight.readiness import quietly, wait_ready
 from dgf_mav.flight.roster import Roster
 from dgf_mav.flight.safety import SafetyEnvelope
+from dgf_mav.flight.overload import OverloadWatch
 from dgf_mav.flight.scheduler import LoopStats, Ticker
 from dgf_mav.flight.outputs import Outputs
 from dgf_mav.flight.stall import StallWatch
-from dgf_mav.flight.stop import on_failure, on_stall, safe_stop, watchdog_tick
+from dgf_mav.flight.stop import on_failure, on_overload, on_stall, safe_stop, watchdog_tick
 from dgf_mav.flight.status import StatusView
 from dgf_mav.flight.summary import finish
 from dgf_mav.flight.supervisor import GuardedTlog, Supervisor
@@ -60,6 +61,8 @@ from dgf_mav.link.urls import Endpoint
 from dgf_mav.mission import Mission
 from dgf_mav.mission.scenario import make_controller
 from dgf_mav.record import RecordWriter
+
+OVERLOAD_WINDOW_S = 4.0  # mission seconds of control periods the overload rule judges
 
 __all__ = ["Flight", "FlightOptions", "Observer"]
 
@@ -110,6 +113,8 @@ class Flight:
         self.outputs = Outputs(self)
         self.events = EventLog(mission_t=lambda: self._mission_t, flight_t=self.clock.now, status=self.status,
                                observer=observer, on_sink_error=self.supervisor.fail)
+        self.overload = OverloadWatch(int(round(OVERLOAD_WINDOW_S / mission.control.dt)),
+                                      lambda ratio: on_overload(self, ratio))
         self.stall = StallWatch((options.stall_limit_s or 1.0) / options.time_scale, lambda gap: on_stall(self, gap),
                                 streaming=lambda: bool(self.roster.streaming.any()))
         self.roster = Roster(n, self.event)
@@ -339,13 +344,18 @@ class Flight:
         ticker = Ticker(self.period_wall, self.stats)
         self.stats.started = time.monotonic()
         self.stall.reset()
+        skipped = self.stats.skipped  # lost periods are counted by the ticker, before it yields
         async for late in ticker:
             if self._stop_loop:
                 return
             start = time.monotonic()
             self.supervisor.beat("control-loop")
             self._cycle()
-            self.stats.cycle(late, time.monotonic() - start)
+            run = time.monotonic() - start
+            self.stats.cycle(late, run)
+            self.overload.period(late + run > self.period_wall, self.stats.skipped - skipped,
+                                 judged=self.phase in ("climb", "dgf") and bool(self.roster.streaming.any()))
+            skipped = self.stats.skipped
 
     def _cycle(self) -> None:
         roster = self.roster

@@ -193,20 +193,29 @@ class SwarmPhysics:
         accel_only = mode == AXIS_ACCEL
         ident = mode == AXIS_VELOCITY
         ident_h = ident[:, 0] & ident[:, 1]
+        # Each model is computed only if some vehicle flies it: at --time-scale 4 with 28
+        # vehicles the mock steps 800 times a wall second, on a core it shares.
         k_sh = np.where(self.shaping_tau > 1e-6, 1.0 - np.exp(-dt / np.maximum(self.shaping_tau, 1e-6)), 1.0)
         self.shaped += (v_del[:, :2] - self.shaped) * k_sh[:, None]
-        a_fast = (self.fast_gain[:, None] * self.shaped - self.fast) / self.fast_tau[:, None] \
-            + self.ff_gain[:, None] * ff_del[:, :2]
-        a_fast = _limit_norm(a_fast, np.minimum(self.accel_max, self.acc_hor_max))
-        d_slow = (self.slow_gain[:, None] * self.shaped - self.slow) * (1.0 - np.exp(-dt / self.slow_tau))[:, None]
-        # The loop model: PID on the delayed target, thrust lag, drag on the velocity flown.
+        any_loop, all_loop = bool(self.loop.any()), bool(self.loop.all())
         err = v_del[:, :2] - vel[:, :2]
-        cmd = self.loop_p[:, None] * err + self.integ + self.ff_gain[:, None] * ff_del[:, :2] \
-            - self.loop_d[:, None] * self.thrust
-        cmd = _limit_norm(cmd, np.minimum(self.accel_max, self.acc_hor_max))
-        k_th = np.where(self.thrust_tau > 1e-6, 1.0 - np.exp(-dt / np.maximum(self.thrust_tau, 1e-6)), 1.0)
-        thrust = self.thrust + (cmd - self.thrust) * k_th[:, None]
-        a_loop = thrust - self.drag[:, None] * vel[:, :2]
+        if all_loop:
+            a_fast = d_slow = np.zeros((self.n, 2))
+        else:
+            a_fast = (self.fast_gain[:, None] * self.shaped - self.fast) / self.fast_tau[:, None] \
+                + self.ff_gain[:, None] * ff_del[:, :2]
+            a_fast = _limit_norm(a_fast, np.minimum(self.accel_max, self.acc_hor_max))
+            d_slow = (self.slow_gain[:, None] * self.shaped - self.slow) * (1.0 - np.exp(-dt / self.slow_tau))[:, None]
+        if any_loop:
+            # The loop model: PID on the delayed target, thrust lag, drag on the velocity flown.
+            cmd = self.loop_p[:, None] * err + self.integ + self.ff_gain[:, None] * ff_del[:, :2] \
+                - self.loop_d[:, None] * self.thrust
+            cmd = _limit_norm(cmd, np.minimum(self.accel_max, self.acc_hor_max))
+            k_th = np.where(self.thrust_tau > 1e-6, 1.0 - np.exp(-dt / np.maximum(self.thrust_tau, 1e-6)), 1.0)
+            thrust = self.thrust + (cmd - self.thrust) * k_th[:, None]
+            a_loop = thrust - self.drag[:, None] * vel[:, :2]
+        else:
+            thrust = a_loop = np.zeros((self.n, 2))
         a = (v_target - vel) / PLAIN_TAU + ff
         a[:, :2] = _limit_norm(a[:, :2], self.acc_hor_max)
         a[ident_h, :2] = np.where(self.loop[:, None], a_loop, a_fast + d_slow / dt)[ident_h]

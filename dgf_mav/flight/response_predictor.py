@@ -111,9 +111,8 @@ class ResponsePredictor:
         self._ensure(v_sp.shape[0])
         a = np.zeros_like(v_sp) if a_ff is None else np.asarray(a_ff, dtype=float)
         self._advance_shadow(t_effect)
-        self._t = np.roll(self._t, -1)
-        self._v = np.roll(self._v, -1, axis=0)
-        self._a = np.roll(self._a, -1, axis=0)
+        for hist in (self._t, self._v, self._a):  # oldest out, in place (np.roll copies all three)
+            hist[:-1] = hist[1:]
         self._t[-1], self._v[-1], self._a[-1] = t_effect, v_sp, a
         self._count = min(self._count + 1, self.size)
 
@@ -122,11 +121,14 @@ class ResponsePredictor:
         times = self._t[-self._count:] if self._count else self._t[:0]
         idx = np.searchsorted(times, t, side="right") - 1
         known = idx >= 0
+        if not self._count:
+            return fallback, np.zeros_like(fallback)
         j = np.maximum(idx, 0) + (self.size - self._count)
         rows = np.arange(self.n)
-        v = np.where(known[:, None], self._v[j, rows], fallback) if self._count else fallback
-        a = np.where(known[:, None], self._a[j, rows], 0.0) if self._count else np.zeros_like(fallback)
-        return v, a
+        v, a = self._v[j, rows], self._a[j, rows]
+        if known.all():  # the usual case: every time is inside the history
+            return v, a
+        return np.where(known[:, None], v, fallback), np.where(known[:, None], a, 0.0)
 
     def _lag(self) -> np.ndarray:
         return self.p["delay"] + self.p["shaping_tau"]  # a short shaping lag acts like dead time
@@ -148,19 +150,29 @@ class ResponsePredictor:
             self.xf, self.xs = self._model_step(self.xf, self.xs, u[:, :2], a[:, :2], dt, np.ones(self.n))
         self.sh_t = t
 
-    def _loop_step(self, acc: np.ndarray, integ: np.ndarray, v: np.ndarray, u: np.ndarray, a: np.ndarray,
-                   dt: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One step of the loop model: (achieved thrust acceleration, integrator, velocity)."""
+    def _loop_consts(self, dt: float | np.ndarray) -> tuple[np.ndarray | float, np.ndarray, tuple[np.ndarray, ...]]:
+        """What every substep of one integration shares: the step as a column, the thrust lag's
+        discrete factor and the gains as columns. Computed once per call, not per substep: the
+        predictor runs ~13 substeps per cycle for every vehicle, and at N=28 and 4x the ground
+        loop has 12.5 ms per cycle on a core it shares with the telemetry."""
         p = self.p
-        dt_col = np.asarray(dt, dtype=float).reshape(-1, 1) if np.ndim(dt) else dt
-        e = u - v
-        cmd = clamp_norm(p["loop_p"][:, None] * e + integ + p["ff_gain"][:, None] * a - p["loop_d"][:, None] * acc,
-                         p["accel_max"])
+        dt_arr = np.asarray(dt, dtype=float)
+        dt_col = dt_arr.reshape(-1, 1) if np.ndim(dt) else dt
         tau = np.maximum(p["thrust_tau"], 1e-6)
-        k_th = np.where(p["thrust_tau"] > 1e-6, 1.0 - np.exp(-np.asarray(dt, dtype=float) / tau), 1.0)
-        acc = acc + (cmd - acc) * np.reshape(k_th, (-1, 1))
-        v = v + (acc - p["drag"][:, None] * v) * dt_col
-        return acc, integ + p["loop_i"][:, None] * e * dt_col, v
+        k_th = np.where(p["thrust_tau"] > 1e-6, 1.0 - np.exp(-dt_arr / tau), 1.0)
+        cols = tuple(p[k][:, None] for k in ("loop_p", "ff_gain", "loop_d", "drag", "loop_i"))
+        return dt_col, np.reshape(k_th, (-1, 1)), cols
+
+    def _loop_step(self, acc: np.ndarray, integ: np.ndarray, v: np.ndarray, u: np.ndarray, a: np.ndarray,
+                   consts: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One step of the loop model: (achieved thrust acceleration, integrator, velocity);
+        ``consts`` from :meth:`_loop_consts`."""
+        dt_col, k_th, (kp, ff, kd, drag, ki) = consts
+        e = u - v
+        cmd = clamp_norm(kp * e + integ + ff * a - kd * acc, self.p["accel_max"])
+        acc = acc + (cmd - acc) * k_th
+        v = v + (acc - drag * v) * dt_col
+        return acc, integ + ki * e * dt_col, v
 
     def _loop_start(self, v: np.ndarray, u: np.ndarray, a: np.ndarray) -> np.ndarray:
         """The loop's thrust acceleration at a sample, taken as settled on the setpoint then in
@@ -220,13 +232,14 @@ class ResponsePredictor:
             u0, a0 = self._lookup(t0 - lag, v)
             xf = np.where(loop, self._loop_start(v[:, :2], u0[:, :2], a0[:, :2]), xf)
             xs = np.where(loop, self.integ, xs)
+        consts = self._loop_consts(dt) if self.loop.any() else ()
         for k in range(m):
             u, a = self._lookup(t0 + (k + 0.5) * dt - lag, v)
             v_old = v.copy()
             if all_loop:  # PX4 swarms: the two-mode step would be thrown away
-                xf, xs, v[:, :2] = self._loop_step(xf, xs, v[:, :2], u[:, :2], a[:, :2], dt)
+                xf, xs, v[:, :2] = self._loop_step(xf, xs, v[:, :2], u[:, :2], a[:, :2], consts)
             elif self.loop.any():
-                lf, ls, lv = self._loop_step(xf, xs, v[:, :2], u[:, :2], a[:, :2], dt)
+                lf, ls, lv = self._loop_step(xf, xs, v[:, :2], u[:, :2], a[:, :2], consts)
                 xf, xs = self._model_step(xf, xs, u[:, :2], a[:, :2], dt, self.gain)
                 xf, xs = np.where(loop, lf, xf), np.where(loop, ls, xs)
                 v[:, :2] = np.where(loop, lv, xf + xs)
@@ -292,9 +305,11 @@ class ResponsePredictor:
         lag = self._lag()
         u0, a0 = self._lookup(t0 - lag, np.zeros((self.n, 3)))
         acc = self._loop_start(vm, u0[:, :2], a0[:, :2])
+        consts = self._loop_consts(dt)
+        zero = np.zeros((self.n, 3))
         for k in range(m):
-            u, a = self._lookup(t0 + (k + 0.5) * dt - lag, np.zeros((self.n, 3)))
-            acc, integ, vm = self._loop_step(acc, integ, vm, u[:, :2], a[:, :2], dt)
+            u, a = self._lookup(t0 + (k + 0.5) * dt - lag, zero)
+            acc, integ, vm = self._loop_step(acc, integ, vm, u[:, :2], a[:, :2], consts)
         missed = v[:, :2] - vm
         # A sample the model misses by more than LOOP_MAX_INNOVATION (or one run from such a
         # sample) is telemetry trouble: the integrator keeps its value across it.

@@ -19,6 +19,7 @@ command arrays (``axis_mode``, ``pos_sp``, ``vel_sp``, ``acc_sp``, ...) and read
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,6 +62,11 @@ class Limits:
     yaw_rate_max: float = np.deg2rad(200.0)  # MPC_YAWRAUTO_MAX-ish
     spool_up_s: float = 1.0  # COM_SPOOLUP_TIME: no lift right after arming
     land_detect_s: float = 1.0  # time on the ground, still, before "landed" is declared
+
+
+def _clip(x: np.ndarray, lo: float | np.ndarray, hi: float | np.ndarray) -> np.ndarray:
+    """``np.clip`` without its overhead, which on 28 rows cost more than the arithmetic."""
+    return np.minimum(np.maximum(x, lo), hi)
 
 
 def _limit_norm(v: np.ndarray, limit: np.ndarray) -> np.ndarray:
@@ -149,6 +155,19 @@ class SwarmPhysics:
         self.loop[i] = r.loop_p > 0.0
         self.loop_p[i], self.loop_i[i], self.loop_d[i] = r.loop_p, r.loop_i, r.loop_d
         self.drag[i], self.thrust_tau[i] = r.drag, r.thrust_tau
+        self._any_loop, self._all_loop = bool(self.loop.any()), bool(self.loop.all())
+        self._factors_dt = math.nan  # the discrete factors depend on the taus just changed
+
+    def _factors(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Discrete factors of the shaping lag, the thrust lag and the slow mode for step ``dt``
+        (one value per vehicle), kept until ``dt`` or a response changes."""
+        if dt != self._factors_dt:
+            self._factors_dt = dt
+            self._factor_cache = (
+                np.where(self.shaping_tau > 1e-6, 1.0 - np.exp(-dt / np.maximum(self.shaping_tau, 1e-6)), 1.0),
+                np.where(self.thrust_tau > 1e-6, 1.0 - np.exp(-dt / np.maximum(self.thrust_tau, 1e-6)), 1.0),
+                1.0 - np.exp(-dt / self.slow_tau))
+        return self._factor_cache
 
     def reset(self, i: int) -> None:
         """Put vehicle ``i`` back on the ground at its origin, disarmed (reboot)."""
@@ -184,7 +203,7 @@ class SwarmPhysics:
         scale = np.minimum(1.0, self.xy_vel_max / np.maximum(h, 1e-9))
         v_target[:, 0] *= scale
         v_target[:, 1] *= scale
-        v_target[:, 2] = np.clip(v_target[:, 2], -self.z_vel_max_up, self.z_vel_max_dn)
+        v_target[:, 2] = _clip(v_target[:, 2], -self.z_vel_max_up, self.z_vel_max_dn)
         # Inner loop. Offboard velocity setpoints, what was identified on the real autopilots,
         # follow the vehicle's response profile after its delay; the autopilot's own position
         # modes (hold, land, takeoff), which were not identified, keep a plain first-order loop.
@@ -195,9 +214,9 @@ class SwarmPhysics:
         ident_h = ident[:, 0] & ident[:, 1]
         # Each model is computed only if some vehicle flies it: at --time-scale 4 with 28
         # vehicles the mock steps 800 times a wall second, on a core it shares.
-        k_sh = np.where(self.shaping_tau > 1e-6, 1.0 - np.exp(-dt / np.maximum(self.shaping_tau, 1e-6)), 1.0)
+        k_sh, k_th, k_slow = self._factors(dt)
         self.shaped += (v_del[:, :2] - self.shaped) * k_sh[:, None]
-        any_loop, all_loop = bool(self.loop.any()), bool(self.loop.all())
+        any_loop, all_loop = self._any_loop, self._all_loop
         err = v_del[:, :2] - vel[:, :2]
         if all_loop:
             a_fast = d_slow = np.zeros((self.n, 2))
@@ -205,13 +224,12 @@ class SwarmPhysics:
             a_fast = (self.fast_gain[:, None] * self.shaped - self.fast) / self.fast_tau[:, None] \
                 + self.ff_gain[:, None] * ff_del[:, :2]
             a_fast = _limit_norm(a_fast, np.minimum(self.accel_max, self.acc_hor_max))
-            d_slow = (self.slow_gain[:, None] * self.shaped - self.slow) * (1.0 - np.exp(-dt / self.slow_tau))[:, None]
+            d_slow = (self.slow_gain[:, None] * self.shaped - self.slow) * k_slow[:, None]
         if any_loop:
             # The loop model: PID on the delayed target, thrust lag, drag on the velocity flown.
             cmd = self.loop_p[:, None] * err + self.integ + self.ff_gain[:, None] * ff_del[:, :2] \
                 - self.loop_d[:, None] * self.thrust
             cmd = _limit_norm(cmd, np.minimum(self.accel_max, self.acc_hor_max))
-            k_th = np.where(self.thrust_tau > 1e-6, 1.0 - np.exp(-dt / np.maximum(self.thrust_tau, 1e-6)), 1.0)
             thrust = self.thrust + (cmd - self.thrust) * k_th[:, None]
             a_loop = thrust - self.drag[:, None] * vel[:, :2]
         else:
@@ -222,7 +240,7 @@ class SwarmPhysics:
         a_z = (self.z_gain * v_del[:, 2] - vel[:, 2]) / self.z_tau + ff_del[:, 2]
         a[:, 2] = np.where(ident[:, 2], a_z, a[:, 2])
         a = np.where(accel_only, ff, a)
-        a[:, 2] = np.clip(a[:, 2], -lim.acc_up_max, lim.acc_down_max)
+        a[:, 2] = _clip(a[:, 2], -lim.acc_up_max, lim.acc_down_max)
         # No lift: disarmed, spooling up, or landed and not asked to climb.
         spooling = (self.time - self.armed_at) < lim.spool_up_s
         wants_up = a[:, 2] < -0.05
@@ -259,7 +277,7 @@ class SwarmPhysics:
         err = (self.yaw_sp - self.yaw + np.pi) % (2 * np.pi) - np.pi
         rate = np.where(self.yaw_mode == YAW_ANGLE, 2.0 * err, 0.0)
         rate = np.where(self.yaw_mode == YAW_RATE, self.yaw_rate_sp, rate)
-        rate = np.clip(rate, -lim.yaw_rate_max, lim.yaw_rate_max)
+        rate = _clip(rate, -lim.yaw_rate_max, lim.yaw_rate_max)
         rate[~self.armed | self.landed] = 0.0
         self.yaw_rate = rate
         self.yaw = (self.yaw + rate * dt + np.pi) % (2 * np.pi) - np.pi

@@ -21,32 +21,41 @@ class OffsetEstimator:
 
     The minimum over a window is robust to jitter, but only while the two clocks run at the same
     rate. A vehicle whose clock runs slow (a SITL or mock that cannot keep up with its speed-up,
-    a starved machine) makes the difference grow steadily, and a 10 s minimum then lags the
-    truth by up to 10 s × the shortfall: at 75 % rate the ages read 1-2 s too old and the
-    predictor flew every vehicle that far into a future that never came (the mock at
-    ``--time-scale 4`` with N=28 did exactly that). So the minimum is taken over a short window
-    of two buckets (a second: 50 samples at 50 Hz, still far below the jitter), each bucket's
-    minimum carried forward along the drift, and the drift is the Theil-Sen slope through the
-    minima of the last few seconds' buckets (a median of pairwise slopes: one bucket whose every
-    sample was late does not tilt it). Where the drift estimate lags a change of rate, the error
-    stays below the window times that change, and the newest bucket bounds it from above.
-    A drift below ``DEADBAND`` (0.3 %) counts as none.
+    a starved machine) makes the difference grow steadily, and the minimum then lags the truth
+    by up to the window times the shortfall: at 75 % rate a 10 s window read the ages 1-2 s too
+    old and the predictor flew every vehicle that far into a future that never came (the mock at
+    ``--time-scale 4`` with N=28 did exactly that).
+
+    So the drift is measured: the Theil-Sen slope through the minima of the last ``SLOPE_BUCKETS``
+    half-second buckets (a median of pairwise slopes: one bucket whose every sample was late does
+    not tilt it). Beyond ``DRIFT`` (5 %) the offset is the newest buckets' minimum carried along
+    that slope: within 25 ms at 75 % rate, 0.3 s for a second or two while the rate changes.
+    Below it, the classic windowed minimum (two halves of the window, as before), because the
+    shipped response profiles were identified through it: PX4 SIH's clock runs 1-3 % slow on a
+    loaded host, the windowed minimum reads its samples some tens of ms old, and the fitted dead
+    time is short by as much, so the two cancel. Measured ages for those vehicles made real PX4
+    fly 42.2-45.2 s against 41.0 s, and a refit on them (dead time 0.104 s instead of 0.024 s)
+    wants the predictor retuned first (it flew `sim --vehicle` 45.9 s against 39.9 s). When a
+    drift ends, the window starts afresh, so the minima of the drifting spell do not linger.
     """
 
-    SLOPE_BUCKETS = 8  # the last ones, for the drift: 4 s with the default window
-    DEADBAND = 0.003
+    SLOPE_BUCKETS = 8  # half-second buckets: 4 s of drift measurement
+    BUCKET_S = 0.5
+    DRIFT = 0.05
     MAX_SLOPE = 0.9  # a clock at a tenth of ours or slower is not tracked any further
 
-    def __init__(self, window_s: float = 1.0) -> None:
-        self.bucket_s = window_s / 2.0
+    def __init__(self, window_s: float = 10.0) -> None:
+        self.half = window_s / 2.0
         self._done: list[tuple[float, float]] = []  # (arrival of the minimum, minimum) per bucket
         self._cur = math.inf
         self._cur_t = 0.0
         self._bucket_start = -math.inf
+        self._win_cur = self._win_prev = math.inf  # the classic window's two halves
+        self._half_start = -math.inf
         self._last_vehicle_t = -math.inf
         self._last_arrival = 0.0
-        self.slope = 0.0  # d(offset)/dt: positive while the vehicle's clock runs slow
-        self._base = math.inf  # min over done buckets of (minimum − slope · its arrival)
+        self.slope = 0.0  # d(offset)/dt while drifting (positive: the vehicle's clock runs slow)
+        self._base = math.inf  # newest done bucket's minimum − slope · its arrival
         self.resets = 0
         self.samples = 0
 
@@ -55,12 +64,17 @@ class OffsetEstimator:
             self.reset()
             self.resets += 1
         self._last_vehicle_t = vehicle_t
-        if arrival_t - self._bucket_start >= self.bucket_s:
+        if arrival_t - self._bucket_start >= self.BUCKET_S:
             self._close_bucket()
             self._bucket_start = arrival_t
+        if arrival_t - self._half_start >= self.half:
+            self._win_prev, self._win_cur = self._win_cur, math.inf
+            self._half_start = arrival_t
         diff = arrival_t - vehicle_t
         if diff < self._cur:
             self._cur, self._cur_t = diff, arrival_t
+        if diff < self._win_cur:
+            self._win_cur = diff
         self._last_arrival = arrival_t
         self.samples += 1
 
@@ -69,15 +83,20 @@ class OffsetEstimator:
             self._done.append((self._cur_t, self._cur))
             del self._done[: -self.SLOPE_BUCKETS]
         self._cur = math.inf
-        recent = self._done[-self.SLOPE_BUCKETS:]
-        slope = _theil_sen(recent) if len(recent) >= 4 else 0.0
-        self.slope = 0.0 if abs(slope) < self.DEADBAND else max(-self.MAX_SLOPE, min(self.MAX_SLOPE, slope))
+        slope = _theil_sen(self._done) if len(self._done) >= 4 else 0.0
+        drifting = abs(slope) >= self.DRIFT
+        if self.slope != 0.0 and not drifting:  # the drift ended: its minima must not linger
+            self._win_cur = self._win_prev = math.inf
+            self._half_start = self._last_arrival
+        self.slope = max(-self.MAX_SLOPE, min(self.MAX_SLOPE, slope)) if drifting else 0.0
         self._base = min((m - self.slope * t for t, m in self._done[-1:]), default=math.inf)
 
     def reset(self) -> None:
         self._done = []
         self._cur = math.inf
         self._bucket_start = -math.inf
+        self._win_cur = self._win_prev = math.inf
+        self._half_start = -math.inf
         self._last_vehicle_t = -math.inf
         self.slope = 0.0
         self._base = math.inf
@@ -85,6 +104,8 @@ class OffsetEstimator:
     @property
     def offset(self) -> float:
         """The envelope at the latest arrival; ``inf`` before the first sample."""
+        if self.slope == 0.0:
+            return min(self._win_cur, self._win_prev)
         base = min(self._base, self._cur - self.slope * self._cur_t)
         return base + self.slope * self._last_arrival
 

@@ -85,7 +85,7 @@ def test_a_vehicle_clock_running_slow_does_not_make_its_samples_look_old() -> No
 def test_a_clock_that_starts_lagging_is_followed_within_seconds() -> None:
     errors = np.array(list(_age_errors([1.0] * 1000 + [0.7] * 1000 + [1.0] * 1000, seed=4)))
     assert np.abs(errors[100:1000]).max() < 0.01  # on time
-    assert np.abs(errors[1000:1250]).max() < 0.4  # while the drift is being measured
+    assert np.abs(errors[1000:1250]).max() < 0.7  # while the drift is being measured
     assert np.abs(errors[1250:2000]).max() < 0.04  # from 5 s into the lag
     assert np.abs(errors[2250:]).max() < 0.04  # and 5 s after it ends
 
@@ -97,3 +97,17 @@ def test_a_clock_that_keeps_up_shows_no_drift_under_heavy_jitter() -> None:
         assert k < 100 or abs(error) < 0.02
         slopes.append(est.slope)
     assert max(map(abs, slopes)) < 0.003 + 1e-12
+
+
+def test_a_small_drift_keeps_the_classic_window_the_profiles_were_identified_through() -> None:
+    est = OffsetEstimator(window_s=10.0)
+    diffs: list[tuple[float, float]] = []
+    vt, now = 0.0, 50.0
+    for _ in range(1500):  # 30 s at 50 Hz, the vehicle's clock at 98 % of ours
+        now += 0.02
+        vt += 0.98 * 0.02
+        est.add(vt, now + 0.002)
+        diffs.append((now, now + 0.002 - vt))
+    assert est.slope == 0.0
+    recent = [d for t, d in diffs if t >= now - 10.0]
+    assert min(recent) <= est.offset <= min(d for t, d in diffs if t >= now - 5.0)

@@ -1,16 +1,18 @@
-"""The overload rule: a control loop that keeps missing its periods stops the flight safely.
+"""The overload warning: a control loop that keeps missing its periods says so, once.
 
 A ground station short of CPU (too many vehicles at too high a ``--time-scale`` for its cores,
-a busy machine) does not stall: it runs, late. Each cycle then computes on older telemetry,
-its setpoints leave late, lost periods are skipped, and the swarm, which the game and the
-flocking keep a few metres apart, flies on commands meant for where it was. N=28 on the mock
-at ``--time-scale 4`` on two cores shared with other work overran 30-45 % of its periods and
-ended with 15-60 collisions and most of the swarm in the wall. Holding (each autopilot keeps
-its own position, no ground loop needed) turns that into a stop with a reason.
+a busy machine) does not stall: it runs, late. Each cycle then computes on older telemetry and
+its setpoints leave late. The operator should hear of it, with the fix: a lower
+``--time-scale`` or a smaller swarm.
 
-Judged over a window of mission time, only while setpoints stream: the climb and the DGF
-phase. One slow cycle (a garbage collection, a burst of events) is not an overload; most of
-a second of them is.
+Why a warning and not a safe stop: a stop was tried. With half a core taken by another process
+it turned a 4x N=28 mock flight that crashed 12-18 pairs into a clean hold at 36.8 s, but in a
+full CI run flights that went on to succeed overran 61-70 % of their periods just the same
+(the SITL tier at 1x and 2x, the mock at 4x), and the stop failed six of them. The overrun
+ratio does not tell a loaded-but-safe flight from a wreck in the making, so it only warns.
+
+Judged over a window of mission time, only while setpoints stream (the climb and the DGF
+phase): one slow cycle is not an overload; most of the window is.
 """
 from __future__ import annotations
 

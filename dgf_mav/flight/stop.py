@@ -72,11 +72,11 @@ def on_stall(f: "Flight", gap_wall_s: float) -> None:
 
 
 def on_overload(f: "Flight", ratio: float) -> None:
-    """Most recent control periods overran: the loop flies on stale data, so the safe stop."""
+    """Most recent control periods overran: the loop flies on late data. A warning (see
+    :mod:`dgf_mav.flight.overload` for why not a stop)."""
     f.event("overload", overrun_ratio=round(ratio, 3), window_s=round(f.overload.window * f.mission.control.dt, 3),
             time_scale=f.opt.time_scale, phase=f.phase,
             hint="the ground station cannot keep this control rate: lower --time-scale or the swarm size")
-    f.abort("overload")
 
 
 def on_failure(f: "Flight", failure: TaskFailure) -> None:

@@ -1,7 +1,7 @@
-"""A ground loop that cannot keep its control rate stops the flight safely instead of flying
-the swarm on late commands: unit rules of the window, and a flight on the mock whose
-controller becomes too slow for the period (a user's expensive controller, or a machine short
-of CPU) ends ``aborted: overload`` with every vehicle holding."""
+"""A ground loop that cannot keep its control rate says so: unit rules of the window, and a
+flight on the mock whose controller is too slow for the period for a while (a user's expensive
+controller, or a machine short of CPU) logs one ``overload`` warning with the ratio and a hint,
+and goes on to finish once the loop keeps up again."""
 from __future__ import annotations
 
 import time
@@ -10,9 +10,8 @@ import pytest
 
 from dgf_mav.flight.flight import make_controller
 from dgf_mav.flight.overload import OverloadWatch
-from dgf_mav.link.dialects import Mode
 
-from .harness import fly, read_events
+from .harness import fly, read_events, until
 
 
 def _watch(window: int = 10) -> tuple[OverloadWatch, list[float]]:
@@ -64,7 +63,7 @@ class _SlowDown:
 
 @pytest.mark.slow
 @pytest.mark.timeout(240)
-async def test_a_loop_that_cannot_keep_its_rate_holds_the_swarm(tmp_path) -> None:
+async def test_a_loop_that_falls_behind_for_a_while_is_reported_once_and_the_flight_goes_on(tmp_path) -> None:
     made: list[_SlowDown] = []
 
     def factory(mission, n):
@@ -72,16 +71,16 @@ async def test_a_loop_that_cannot_keep_its_rate_holds_the_swarm(tmp_path) -> Non
         return made[-1]
 
     async def during(flight, rec, swarm) -> None:
-        made[0].slow = True
+        made[0].slow = True  # 2.4 periods per step: every period overruns
         flight.fault_at = time.monotonic()
+        await until(lambda: "overload" in rec.kinds(), 30.0, "the overload warning")
+        made[0].slow = False
 
     flight, rec, error, result, took = await fly(tmp_path, n=3, controller=factory, during=during, timeout=200)
     assert error is None, error
-    assert result["aborted"] == "overload" and result["success"] is False, (result["aborted"], result["loop"])
     events = read_events(flight.out_dir)
     overload = [e for e in events if e["kind"] == "overload"]
-    assert len(overload) == 1 and overload[0]["overrun_ratio"] > 0.5 and overload[0]["phase"] == "dgf"
-    kinds = [e["kind"] for e in events]
-    assert "hold" in kinds[kinds.index("overload"):]
-    assert flight.gcs_modes and all(m == Mode.HOLD for m in flight.gcs_modes.values()), flight.gcs_modes
-    assert result["collisions"] == 0
+    assert len(overload) == 1 and overload[0]["overrun_ratio"] > 0.6 and overload[0]["phase"] == "dgf", overload
+    assert "lower --time-scale" in overload[0]["hint"]
+    assert result["aborted"] is None and result["passed"] == 3 and result["collisions"] == 0, (
+        result["aborted"], result["passed"], result["collisions"])

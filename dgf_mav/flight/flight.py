@@ -41,11 +41,11 @@ from dgf_mav.flight.predictor import bind_braking, bind_profiles, make_predictor
 from dgf_mav.flight.readiness import quietly, wait_ready
 from dgf_mav.flight.roster import Roster
 from dgf_mav.flight.safety import SafetyEnvelope
-from dgf_mav.flight.overload import OverloadWatch
+from dgf_mav.flight.overload import OverloadWatch, on_overload
 from dgf_mav.flight.scheduler import LoopStats, Ticker
 from dgf_mav.flight.outputs import Outputs
 from dgf_mav.flight.stall import StallWatch
-from dgf_mav.flight.stop import on_failure, on_overload, on_stall, safe_stop, watchdog_tick
+from dgf_mav.flight.stop import on_failure, on_stall, safe_stop, watchdog_tick
 from dgf_mav.flight.status import StatusView
 from dgf_mav.flight.summary import finish
 from dgf_mav.flight.supervisor import GuardedTlog, Supervisor

@@ -18,8 +18,12 @@ from __future__ import annotations
 
 import collections
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-__all__ = ["OverloadWatch"]
+if TYPE_CHECKING:
+    from dgf_mav.flight.flight import Flight
+
+__all__ = ["OverloadWatch", "on_overload"]
 
 
 class OverloadWatch:
@@ -54,3 +58,10 @@ class OverloadWatch:
         if ratio > self.max_ratio and not self.tripped:
             self.tripped = True
             self._on_overload(ratio)
+
+
+def on_overload(f: "Flight", ratio: float) -> None:
+    """The flight's warning: most recent control periods overran, so the loop flies on late data."""
+    f.event("overload", overrun_ratio=round(ratio, 3), window_s=round(f.overload.window * f.mission.control.dt, 3),
+            time_scale=f.opt.time_scale, phase=f.phase,
+            hint="the ground station cannot keep this control rate: lower --time-scale or the swarm size")

@@ -118,11 +118,10 @@ class ResponsePredictor:
 
     def _lookup(self, t: np.ndarray, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Setpoints in effect at per-vehicle times ``t`` (before the first: ``fallback``, no ff)."""
-        times = self._t[-self._count:] if self._count else self._t[:0]
-        idx = np.searchsorted(times, t, side="right") - 1
-        known = idx >= 0
         if not self._count:
             return fallback, np.zeros_like(fallback)
+        idx = np.searchsorted(self._t[-self._count:], t, side="right") - 1
+        known = idx >= 0
         j = np.maximum(idx, 0) + (self.size - self._count)
         rows = np.arange(self.n)
         v, a = self._v[j, rows], self._a[j, rows]
@@ -227,18 +226,18 @@ class ResponsePredictor:
         k_z = 1.0 - np.exp(-dt / self.p["z_tau"])
         lag = self._lag()
         loop = self.loop[:, None]
-        all_loop = bool(self.loop.all())
-        if self.loop.any():  # loop rows: xf is the thrust acceleration, xs the integrator
+        any_loop, all_loop = bool(self.loop.any()), bool(self.loop.all())
+        if any_loop:  # loop rows: xf is the thrust acceleration, xs the integrator
             u0, a0 = self._lookup(t0 - lag, v)
             xf = np.where(loop, self._loop_start(v[:, :2], u0[:, :2], a0[:, :2]), xf)
             xs = np.where(loop, self.integ, xs)
-        consts = self._loop_consts(dt) if self.loop.any() else ()
+        consts = self._loop_consts(dt) if any_loop else ()
         for k in range(m):
             u, a = self._lookup(t0 + (k + 0.5) * dt - lag, v)
             v_old = v.copy()
             if all_loop:  # PX4 swarms: the two-mode step would be thrown away
                 xf, xs, v[:, :2] = self._loop_step(xf, xs, v[:, :2], u[:, :2], a[:, :2], consts)
-            elif self.loop.any():
+            elif any_loop:
                 lf, ls, lv = self._loop_step(xf, xs, v[:, :2], u[:, :2], a[:, :2], consts)
                 xf, xs = self._model_step(xf, xs, u[:, :2], a[:, :2], dt, self.gain)
                 xf, xs = np.where(loop, lf, xf), np.where(loop, ls, xs)

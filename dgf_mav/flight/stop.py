@@ -71,14 +71,6 @@ def on_stall(f: "Flight", gap_wall_s: float) -> None:
     f.abort("stall")
 
 
-def on_overload(f: "Flight", ratio: float) -> None:
-    """Most recent control periods overran: the loop flies on late data. A warning (see
-    :mod:`dgf_mav.flight.overload` for why not a stop)."""
-    f.event("overload", overrun_ratio=round(ratio, 3), window_s=round(f.overload.window * f.mission.control.dt, 3),
-            time_scale=f.opt.time_scale, phase=f.phase,
-            hint="the ground station cannot keep this control rate: lower --time-scale or the swarm size")
-
-
 def on_failure(f: "Flight", failure: TaskFailure) -> None:
     """A supervised task failed: record why, then the safe stop (through the abort path)."""
     f.error = failure.message

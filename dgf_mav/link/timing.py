@@ -55,7 +55,6 @@ class OffsetEstimator:
         self._last_vehicle_t = -math.inf
         self._last_arrival = 0.0
         self.slope = 0.0  # d(offset)/dt while drifting (positive: the vehicle's clock runs slow)
-        self._base = math.inf  # newest done bucket's minimum − slope · its arrival
         self.resets = 0
         self.samples = 0
 
@@ -89,7 +88,6 @@ class OffsetEstimator:
             self._win_cur = self._win_prev = math.inf
             self._half_start = self._last_arrival
         self.slope = max(-self.MAX_SLOPE, min(self.MAX_SLOPE, slope)) if drifting else 0.0
-        self._base = min((m - self.slope * t for t, m in self._done[-1:]), default=math.inf)
 
     def reset(self) -> None:
         self._done = []
@@ -99,15 +97,15 @@ class OffsetEstimator:
         self._half_start = -math.inf
         self._last_vehicle_t = -math.inf
         self.slope = 0.0
-        self._base = math.inf
 
     @property
     def offset(self) -> float:
         """The envelope at the latest arrival; ``inf`` before the first sample."""
         if self.slope == 0.0:
             return min(self._win_cur, self._win_prev)
-        base = min(self._base, self._cur - self.slope * self._cur_t)
-        return base + self.slope * self._last_arrival
+        # The newest bucket minima (the closed one and the open one), carried to the latest arrival.
+        newest = [(self._cur_t, self._cur)] + self._done[-1:]
+        return min(m + self.slope * (self._last_arrival - t) for t, m in newest)
 
     @property
     def ready(self) -> bool:
